@@ -1,0 +1,1 @@
+"""tiltti.ensembles: ensemble specs, batching, xarray Datasets and NetCDF archives."""

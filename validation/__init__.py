@@ -1,0 +1,1 @@
+"""tiltti.validation: validation cases against published data, run by ``tiltti validate``."""
