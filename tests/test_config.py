@@ -1,0 +1,150 @@
+"""Configuration: TOML -> frozen dataclasses, range checks, dotted paths, round trip."""
+
+from __future__ import annotations
+
+import copy
+import dataclasses
+
+import pytest
+
+from tiltti.config import (
+    ConfigError,
+    builtin_model_path,
+    configuration_from_dict,
+    configuration_to_dict,
+    load_configuration,
+    replaced,
+    value_at,
+)
+
+WING_AND_BLADE = {
+    "name": "test",
+    "wing": {
+        "semispan_m": 1.0,
+        "elements": 4,
+        "sweep_deg": 5.0,
+        "sections": {
+            "station_m": [0.0, 0.5, 1.0],
+            "mass_per_length": [10.0, 9.0, 8.0],
+            "flap_stiffness": 2.0e4,
+            "lag_stiffness": 8.0e4,
+            "torsion_stiffness": 3.0e4,
+            "axial_stiffness": 1.0e8,
+            "mass_radius_chordwise": 0.05,
+            "mass_radius_thickness": 0.01,
+            "chord": 0.4,
+        },
+        "stiffness_scale": {"flap": 1.5},
+        "bodies": [{"station_m": 0.5, "mass_kg": 1.0}],
+        "structural_damping": [
+            {"frequency_hz": 5.0, "damping_ratio": 0.01},
+            {"frequency_hz": 9.0, "damping_ratio": 0.01},
+            {"frequency_hz": 14.0, "damping_ratio": 0.02},
+        ],
+    },
+    "pylon": {"mass_kg": 70.0, "cg_offset_m": [0.0, 0.05, 0.0], "inertia_kg_m2": [[3, 0, 0], [0, 1, 0], [0, 0, 3]]},
+    "rotor": {"blades": 3, "radius_m": 0.7, "rotor_speed_rpm": 1050, "hub_radius_m": 0.1, "fan_plot_rpm": [0, 1200, 5]},
+    "blade": {
+        "elements": 3,
+        "sections": {
+            "station_m": [0.0, 0.6],
+            "mass_per_length": 0.5,
+            "flap_stiffness": 50.0,
+            "lag_stiffness": 200.0,
+            "torsion_stiffness": 10.0,
+            "axial_stiffness": 1.0e6,
+            "mass_radius_chordwise": 0.02,
+            "mass_radius_thickness": 0.002,
+            "chord": 0.08,
+        },
+    },
+}
+
+
+def _with(path, value):
+    data = copy.deepcopy(WING_AND_BLADE)
+    node = data
+    keys = path.split(".")
+    for key in keys[:-1]:
+        node = node[int(key)] if key.isdigit() else node[key]
+    node[keys[-1]] = value
+    return data
+
+
+def test_valid_configuration_builds_frozen_nested_dataclasses():
+    config = configuration_from_dict(WING_AND_BLADE, source="x.toml")
+    assert config.wing.sections.flap_stiffness == (2.0e4,) * 3  # scalar column expanded per station
+    assert config.wing.sections.cg_offset == (0.0,) * 3  # default
+    assert config.wing.stiffness_scale.flap == 1.5 and config.wing.stiffness_scale.lag == 1.0
+    assert config.rotor.fan_plot_rpm == (0.0, 1200.0, 5.0)
+    assert config.wing.sections.at("mass_per_length", 0.25) == pytest.approx(9.5)  # linear interpolation
+    with pytest.raises(dataclasses.FrozenInstanceError):
+        config.wing.semispan_m = 2.0
+
+
+def test_round_trip_through_plain_data_is_identity():
+    config = configuration_from_dict(WING_AND_BLADE)
+    assert configuration_from_dict(configuration_to_dict(config)) == config
+
+
+def test_dotted_paths_read_and_replace_with_validation():
+    config = configuration_from_dict(WING_AND_BLADE, source="x.toml")
+    assert value_at(config, "wing.stiffness_scale.flap") == 1.5
+    assert value_at(config, "wing.bodies.0.mass_kg") == 1.0
+    changed = replaced(config, "wing.stiffness_scale.torsion", 0.2)
+    assert changed.wing.stiffness_scale.torsion == 0.2
+    assert config.wing.stiffness_scale.torsion == 1.0  # original untouched
+    assert dataclasses.replace(changed.wing, stiffness_scale=config.wing.stiffness_scale) == config.wing
+    with pytest.raises(ConfigError, match=r"wing\.stiffness_scale\.torsion = -1.*\(0, 1000\]"):
+        replaced(config, "wing.stiffness_scale.torsion", -1.0)
+    with pytest.raises(ConfigError, match="no field"):
+        value_at(config, "wing.stiffness_scale.bend")
+
+
+@pytest.mark.parametrize(
+    "path, value, message",
+    [
+        ("wing.sections.mass_per_length", [10.0, -1.0, 8.0], r"wing\.sections\.mass_per_length\.1 = -1\.0.*\(0, 1e\+06\]"),
+        ("wing.sections.station_m", [0.0, 0.0, 1.0], "strictly increasing"),
+        ("wing.sections.station_m", [0.0, 0.5, 0.9], "last station 1 m"),
+        ("wing.sections.flap_stiffness", [1.0, 2.0], "3 numbers, one per station"),
+        ("wing.elements", 0, r"wing\.elements = 0.*\[1, 400\]"),
+        ("wing.elements", 2.5, r"wing\.elements = 2\.5"),
+        ("wing.sweep_deg", 75.0, r"wing\.sweep_deg = 75\.0.*\[-60, 60\]"),
+        ("wing.semispan", 1.0, "no such field"),
+        ("pylon.inertia_kg_m2", [[1, 0.5, 0], [0, 1, 0], [0, 0, 1]], "not symmetric"),
+        ("pylon.inertia_kg_m2", [[5, 0, 0], [0, 1, 0], [0, 0, 1]], "I1 <= I2 \\+ I3"),
+        ("pylon.cg_offset_m", [0.0, 0.1], "3 numbers"),
+        ("rotor.hub_radius_m", 0.8, r"rotor\.hub_radius_m = 0\.8.*\[0, 0\.7\)"),
+        ("rotor.blades", True, "rotor.blades = True"),
+        ("rotor.fan_plot_rpm", [100, 50, 4], r"rotor\.fan_plot_rpm\.1 = 50"),
+        ("wing.structural_damping", [{"frequency_hz": 5.0, "damping_ratio": 0.01}], "exactly 3"),
+        ("wing.sections.mass_radius_chordwise", 0.0, "torsional inertia must be positive"),
+    ],
+)
+def test_bad_values_name_file_field_value_and_range(path, value, message):
+    data = _with(path, value)
+    if path == "wing.sections.mass_radius_chordwise":
+        data["wing"]["sections"]["mass_radius_thickness"] = 0.0
+    with pytest.raises(ConfigError, match=message) as error:
+        configuration_from_dict(data, source="bad.toml")
+    assert str(error.value).startswith("bad.toml: ")
+
+
+def test_blade_stations_must_span_hub_to_tip():
+    # blade length = radius - hub radius = 0.6 m; a table ending at 0.7 m is refused.
+    data = _with("blade.sections.station_m", [0.0, 0.7])
+    with pytest.raises(ConfigError, match=r"blade\.sections\.station_m.*0\.6"):
+        configuration_from_dict(data)
+
+
+def test_load_reports_the_file_name(tmp_path):
+    path = tmp_path / "broken.toml"
+    path.write_text('[wing]\nsemispan_m = "long"\n')
+    with pytest.raises(ConfigError, match=r"broken\.toml: wing\.semispan_m = 'long'"):
+        load_configuration(path)
+    path.write_text("[wing\n")
+    with pytest.raises(ConfigError, match="not valid TOML"):
+        load_configuration(path)
+    with pytest.raises(ConfigError, match="built-in models are"):
+        builtin_model_path("no_such_model")
