@@ -1,0 +1,636 @@
+"""Batched structured linear solves for the implicit integrator (Taichi, one case per thread).
+
+Two tangent storages with the same interface, so that the integrator (``kernels/integrate.py``)
+and the models that assemble into them never see the layout:
+
+* :class:`DenseTangent`: a full ``n x n`` row-major matrix per case, factorised by a left-looking
+  Crout LU with partial pivoting (Numerical Recipes ``ludcmp``; Golub & Van Loan, *Matrix
+  Computations*, 4th ed., Alg. 3.4.1), the active column copied to a contiguous buffer so that the
+  inner products run over contiguous memory (``shared/design/taichi.md``, fact 2).
+* :class:`BlockArrowTangent`: the structure of the coupled tiltrotor system described by a
+  :class:`BlockArrowStructure`. The DOFs are split into diagonal blocks (the wing without its tip
+  node, each blade), each banded with its own half-bandwidth, and one dense coupling set (wing-tip
+  node, gimbal, azimuth) that every block may couple to. Blocks couple to one another only
+  through the coupling set, so the matrix is block-arrow shaped::
+
+      [A_1          B_1]   A_k: banded (half-bandwidth w_k), n_k x n_k
+      [     A_2     B_2]   B_k: n_k x n_c, C_k: n_c x n_k, D: n_c x n_c, all dense
+      [          .   : ]
+      [C_1  C_2  .   D ]
+
+  and is solved by static condensation of the blocks onto the coupling set (the Schur complement
+  ``S = D - sum_k C_k A_k^-1 B_k``; Golub & Van Loan sec. 4.3 for the band LU, sec. 3.2.10 for
+  block elimination). Each ``A_k`` is factorised in place by a band LU **without pivoting**,
+  which keeps the band; that is safe for the integrator's tangents, which are dominated by the
+  positive definite ``M / (beta dt^2)`` term, and a zero or non-finite pivot is reported as
+  ``SOLVE_SINGULAR`` rather than hidden. The small Schur complement is factorised with partial
+  pivoting.
+
+Interface of a storage object ``s`` (all ``@ti.func`` attributes, passed around as
+``ti.template()``): ``s.storage_size`` floats of ``tangent[b, :]`` per case, ``s.work_size``
+floats of ``work[b, :]``, ``s.table()`` the int32 table ``tangent_map`` to pass to the kernels,
+
+* ``s.zero(tangent, b)`` clears case ``b``,
+* ``s.add(tangent, tangent_map, b, i, j, value)`` adds ``value`` to entry ``(i, j)`` in the
+  model's DOF numbering; an entry outside the declared structure is not stored but counted in
+  the violation slot (the last float of the case), and the solve then reports
+  ``SOLVE_STRUCTURE_VIOLATION``,
+* ``s.solve(tangent, tangent_map, work, b, rhs, x) -> int`` factorises in place and solves
+  ``tangent x = rhs`` for case ``b`` (``rhs``, ``x``: ``[case, n]`` arrays, model numbering), and
+  returns ``SOLVE_OK``, ``SOLVE_SINGULAR`` or ``SOLVE_STRUCTURE_VIOLATION``.
+
+The numpy reference of both solves is ``numpy.linalg.solve`` of the dense matrix
+(:meth:`BlockArrowStructure.to_dense` maps packed storage back to it).
+"""
+
+
+from dataclasses import dataclass
+from functools import cached_property
+
+import numpy as np
+import taichi as ti
+
+SOLVE_OK = 0
+SOLVE_SINGULAR = 1
+SOLVE_STRUCTURE_VIOLATION = 2
+
+# columns of the per-DOF rows of the BlockArrowTangent table
+_T_BLOCK, _T_LOCAL, _T_HBW, _T_ROWBASE, _T_ROWBASE_B, _T_COLBASE_C, _T_SIZE, _T_INVPERM = range(8)
+_TABLE_WIDTH = 8
+
+
+@dataclass(frozen=True)
+class BlockArrowStructure:
+    """Which tangent entries may be non-zero: banded diagonal blocks plus a dense coupling set.
+
+    Attributes
+    ----------
+    n_dofs:
+        Number of DOFs of the model (its own numbering ``0 .. n_dofs - 1``).
+    block_dofs:
+        For each diagonal block, the model DOFs in the order the band refers to (for a cantilever
+        beam: its global DOF order, CONTRIBUTING.md "Beam conventions").
+    block_half_bandwidths:
+        Half-bandwidth ``w_k`` of each block: entry ``(i, j)`` of block ``k`` (local indices)
+        may be non-zero only if ``|i - j| <= w_k`` (14 for the 15-DOF beam element).
+    coupling_dofs:
+        DOFs coupled densely to one another and to every block (wing-tip node, gimbal, azimuth).
+
+    Every DOF belongs to exactly one block or to the coupling set.
+    """
+
+    n_dofs: int
+    block_dofs: tuple[tuple[int, ...], ...]
+    block_half_bandwidths: tuple[int, ...]
+    coupling_dofs: tuple[int, ...]
+
+    def __post_init__(self):
+        if self.n_dofs < 1:
+            raise ValueError(f"BlockArrowStructure.n_dofs = {self.n_dofs}: must be >= 1")
+        if len(self.block_half_bandwidths) != len(self.block_dofs):
+            raise ValueError(
+                f"BlockArrowStructure.block_half_bandwidths has {len(self.block_half_bandwidths)} "
+                f"entries; block_dofs has {len(self.block_dofs)}: one bandwidth per block"
+            )
+        for k, (dofs, w) in enumerate(zip(self.block_dofs, self.block_half_bandwidths)):
+            if len(dofs) == 0:
+                raise ValueError(f"BlockArrowStructure.block_dofs[{k}] is empty")
+            if not 0 <= w < len(dofs):
+                raise ValueError(
+                    f"BlockArrowStructure.block_half_bandwidths[{k}] = {w}: allowed range "
+                    f"0 .. {len(dofs) - 1} (block size {len(dofs)})"
+                )
+        every = [d for dofs in self.block_dofs for d in dofs] + list(self.coupling_dofs)
+        if sorted(every) != list(range(self.n_dofs)):
+            seen = np.bincount(np.asarray(every, dtype=np.int64), minlength=self.n_dofs)
+            missing = np.flatnonzero(seen[: self.n_dofs] == 0).tolist()
+            repeated = np.flatnonzero(seen > 1).tolist()
+            outside = [d for d in every if not 0 <= d < self.n_dofs]
+            raise ValueError(
+                "BlockArrowStructure: blocks and coupling_dofs must partition 0 .. "
+                f"{self.n_dofs - 1}; missing {missing[:10]}, repeated {repeated[:10]}, "
+                f"out of range {outside[:10]}"
+            )
+
+    @classmethod
+    def from_ranges(
+        cls,
+        n_dofs: int,
+        blocks: list[tuple[int, int, int]],
+        coupling: list[tuple[int, int]],
+    ) -> "BlockArrowStructure":
+        """Structure from contiguous ranges: ``blocks`` ``[(start, stop, half_bandwidth)]``,
+        ``coupling`` ``[(start, stop)]`` (stop exclusive)."""
+        return cls(
+            n_dofs=n_dofs,
+            block_dofs=tuple(tuple(range(a, b)) for a, b, _ in blocks),
+            block_half_bandwidths=tuple(w for _, _, w in blocks),
+            coupling_dofs=tuple(d for a, b in coupling for d in range(a, b)),
+        )
+
+    @property
+    def n_blocks(self) -> int:
+        return len(self.block_dofs)
+
+    @property
+    def block_sizes(self) -> tuple[int, ...]:
+        return tuple(len(d) for d in self.block_dofs)
+
+    @property
+    def n_coupling(self) -> int:
+        return len(self.coupling_dofs)
+
+    @cached_property
+    def layout(self) -> dict[str, tuple[int, ...] | int]:
+        """Offsets of each part in the packed per-case storage (see module docstring)."""
+        nc = self.n_coupling
+        band, strip_b, strip_c = [], [], []
+        offset = 0
+        for n_k, w in zip(self.block_sizes, self.block_half_bandwidths):
+            band.append(offset)
+            offset += n_k * (2 * w + 1)
+            strip_b.append(offset)
+            offset += n_k * nc
+            strip_c.append(offset)
+            offset += nc * n_k
+        coupling = offset
+        offset += nc * nc
+        return dict(
+            band=tuple(band),
+            strip_b=tuple(strip_b),
+            strip_c=tuple(strip_c),
+            coupling=coupling,
+            violation=offset,
+            size=offset + 1,
+        )
+
+    @property
+    def storage_size(self) -> int:
+        """Floats per case: every part plus one slot counting out-of-structure entries."""
+        return int(self.layout["size"])
+
+    @property
+    def structured_order(self) -> np.ndarray:
+        """Model DOF at each position of the elimination order (blocks, then coupling set)."""
+        return np.asarray(
+            [d for dofs in self.block_dofs for d in dofs] + list(self.coupling_dofs), dtype=np.int32
+        )
+
+    def table(self) -> np.ndarray:
+        """The int32 ``[n_dofs, 8]`` table the Taichi storage reads (module docstring)."""
+        lay = self.layout
+        nc = self.n_coupling
+        table = np.zeros((self.n_dofs, _TABLE_WIDTH), dtype=np.int32)
+        for k, (dofs, w) in enumerate(zip(self.block_dofs, self.block_half_bandwidths)):
+            for local, dof in enumerate(dofs):
+                table[dof, _T_BLOCK] = k
+                table[dof, _T_LOCAL] = local
+                table[dof, _T_HBW] = w
+                table[dof, _T_ROWBASE] = lay["band"][k] + local * (2 * w + 1) + w - local
+                table[dof, _T_ROWBASE_B] = lay["strip_b"][k] + local * nc
+                table[dof, _T_COLBASE_C] = lay["strip_c"][k] + local
+                table[dof, _T_SIZE] = len(dofs)
+        for local, dof in enumerate(self.coupling_dofs):
+            table[dof, _T_BLOCK] = self.n_blocks
+            table[dof, _T_LOCAL] = local
+            table[dof, _T_ROWBASE] = lay["coupling"] + local * nc
+        table[:, _T_INVPERM] = self.structured_order
+        return table
+
+    def pattern(self) -> np.ndarray:
+        """Boolean ``[n, n]`` mask of the entries the structure can hold."""
+        mask = np.zeros((self.n_dofs, self.n_dofs), dtype=bool)
+        coupling = np.asarray(self.coupling_dofs, dtype=np.int64)
+        mask[np.ix_(coupling, coupling)] = True
+        for dofs, w in zip(self.block_dofs, self.block_half_bandwidths):
+            idx = np.asarray(dofs, dtype=np.int64)
+            local = np.arange(len(idx))
+            mask[np.ix_(idx, idx)] = np.abs(local[:, None] - local[None, :]) <= w
+            mask[np.ix_(idx, coupling)] = True
+            mask[np.ix_(coupling, idx)] = True
+        return mask
+
+    def pack(self, dense: np.ndarray) -> np.ndarray:
+        """Packed storage ``[case, storage_size]`` of dense matrices ``[case, n, n]``.
+
+        Raises ``ValueError`` if a matrix has a non-zero entry outside :meth:`pattern`.
+        """
+        dense = np.asarray(dense, dtype=np.float64)
+        if dense.ndim != 3 or dense.shape[1:] != (self.n_dofs, self.n_dofs):
+            raise ValueError(
+                f"pack: matrices have shape {dense.shape}; expected (case, {self.n_dofs}, "
+                f"{self.n_dofs})"
+            )
+        outside = np.abs(dense[:, ~self.pattern()])
+        if outside.size and outside.max() > 0.0:
+            raise ValueError(
+                f"pack: entry of magnitude {outside.max():.3g} lies outside the block-arrow "
+                "structure (blocks' bands and coupling set)"
+            )
+        packed = np.zeros((dense.shape[0], self.storage_size))
+        rows, cols, slots = self._slots()
+        packed[:, slots] = dense[:, rows, cols]
+        return packed
+
+    def to_dense(self, packed: np.ndarray) -> np.ndarray:
+        """Dense matrices ``[case, n, n]`` of packed storage (inverse of :meth:`pack`)."""
+        packed = np.asarray(packed, dtype=np.float64)
+        dense = np.zeros((packed.shape[0], self.n_dofs, self.n_dofs))
+        rows, cols, slots = self._slots()
+        dense[:, rows, cols] = packed[:, slots]
+        return dense
+
+    def _slots(self) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+        """(row DOF, column DOF, storage slot) of every storable entry, from :meth:`table`."""
+        table = self.table()
+        rows, cols = np.nonzero(self.pattern())
+        bi, bj = table[rows, _T_BLOCK], table[cols, _T_BLOCK]
+        lj = table[cols, _T_LOCAL]
+        li = table[rows, _T_LOCAL]
+        coupled = self.n_blocks
+        slot = np.where(
+            bi == bj,
+            table[rows, _T_ROWBASE] + lj,
+            np.where(
+                bj == coupled,
+                table[rows, _T_ROWBASE_B] + lj,
+                table[cols, _T_COLBASE_C] + li * table[cols, _T_SIZE],
+            ),
+        )
+        return rows, cols, slot
+
+
+class DenseTangent:
+    """Dense ``n x n`` tangent per case, LU with partial pivoting (module docstring)."""
+
+    def __init__(self, n_dofs: int):
+        if n_dofs < 1:
+            raise ValueError(f"DenseTangent.n_dofs = {n_dofs}: must be >= 1")
+        self.n_dofs = n_dofs
+        self.storage_size = n_dofs * n_dofs + 1
+        # work: solution in pivoted order (n), active column (n), pivot rows (n, stored as floats)
+        self.work_size = 3 * n_dofs
+        n = n_dofs
+        violation = n * n
+
+        @ti.func
+        def zero(tangent: ti.template(), b):
+            for s in range(n * n + 1):
+                tangent[b, s] = 0.0
+
+        @ti.func
+        def add(tangent: ti.template(), tangent_map: ti.template(), b, i, j, value):
+            tangent[b, i * n + j] += value
+
+        @ti.func
+        def solve(tangent: ti.template(), tangent_map: ti.template(), work: ti.template(), b,
+                  rhs: ti.template(), x: ti.template()) -> ti.i32:
+            status = SOLVE_OK
+            if tangent[b, violation] != 0.0:
+                status = SOLVE_STRUCTURE_VIOLATION
+            col = n  # offset of the column buffer in work
+            piv = 2 * n  # offset of the pivot rows
+            for j in range(n):
+                if status == SOLVE_OK:
+                    for i in range(n):
+                        work[b, col + i] = tangent[b, i * n + j]
+                    # U part of column j: rows above the diagonal
+                    for i in range(j):
+                        s = work[b, col + i]
+                        for k in range(i):
+                            s -= tangent[b, i * n + k] * work[b, col + k]
+                        work[b, col + i] = s
+                    # rows on and below the diagonal, and the pivot search
+                    best = j
+                    best_abs = -1.0
+                    for i in range(j, n):
+                        s = work[b, col + i]
+                        for k in range(j):
+                            s -= tangent[b, i * n + k] * work[b, col + k]
+                        work[b, col + i] = s
+                        if ti.abs(s) > best_abs:
+                            best_abs = ti.abs(s)
+                            best = i
+                    work[b, piv + j] = ti.f64(best)
+                    if best != j:
+                        for k in range(n):
+                            tmp = tangent[b, j * n + k]
+                            tangent[b, j * n + k] = tangent[b, best * n + k]
+                            tangent[b, best * n + k] = tmp
+                        tmp = work[b, col + j]
+                        work[b, col + j] = work[b, col + best]
+                        work[b, col + best] = tmp
+                    pivot = work[b, col + j]
+                    if pivot == 0.0 or not (ti.abs(pivot) < 1e300):
+                        status = SOLVE_SINGULAR
+                    else:
+                        for i in range(j + 1):
+                            tangent[b, i * n + j] = work[b, col + i]
+                        inv = 1.0 / pivot
+                        for i in range(j + 1, n):
+                            tangent[b, i * n + j] = work[b, col + i] * inv
+            if status == SOLVE_OK:
+                # y = P rhs, then L y' = y, U x = y'
+                for i in range(n):
+                    work[b, i] = rhs[b, i]
+                for j in range(n):
+                    p = ti.i32(work[b, piv + j])
+                    if p != j:
+                        tmp = work[b, j]
+                        work[b, j] = work[b, p]
+                        work[b, p] = tmp
+                for i in range(n):
+                    s = work[b, i]
+                    for k in range(i):
+                        s -= tangent[b, i * n + k] * work[b, k]
+                    work[b, i] = s
+                for ii in range(n):
+                    i = n - 1 - ii
+                    s = work[b, i]
+                    for k in range(i + 1, n):
+                        s -= tangent[b, i * n + k] * work[b, k]
+                    work[b, i] = s / tangent[b, i * n + i]
+                for i in range(n):
+                    x[b, i] = work[b, i]
+            return status
+
+        self.zero = zero
+        self.add = add
+        self.solve = solve
+
+    def table(self) -> np.ndarray:
+        """The dense storage needs no DOF map: a 1 x 1 int32 array fills the kernel argument."""
+        return np.zeros((1, 1), dtype=np.int32)
+
+    def pack(self, dense: np.ndarray) -> np.ndarray:
+        """Packed storage ``[case, n*n + 1]`` of dense matrices ``[case, n, n]``."""
+        dense = np.asarray(dense, dtype=np.float64)
+        packed = np.zeros((dense.shape[0], self.storage_size))
+        packed[:, : self.n_dofs * self.n_dofs] = dense.reshape(dense.shape[0], -1)
+        return packed
+
+
+@ti.func
+def _dense_lu_solve_inplace(a: ti.template(), b, a0, n, x: ti.template(), x0, piv: ti.template(),
+                            p0) -> ti.i32:
+    """Solve ``A y = x`` in place: ``A`` row-major ``n x n`` at ``a[b, a0:]``, ``x[b, x0:x0+n]``.
+
+    Right-looking Gaussian elimination with partial pivoting (Golub & Van Loan Alg. 3.4.1); used
+    for the small Schur complement only (n = coupling set size), where the loop order does not
+    matter. ``piv[b, p0:p0+n]`` receives the pivot rows.
+    """
+    status = SOLVE_OK
+    for j in range(n):
+        if status == SOLVE_OK:
+            best = j
+            best_abs = ti.abs(a[b, a0 + j * n + j])
+            for i in range(j + 1, n):
+                v = ti.abs(a[b, a0 + i * n + j])
+                if v > best_abs:
+                    best_abs = v
+                    best = i
+            piv[b, p0 + j] = ti.f64(best)
+            if best != j:
+                for k in range(n):
+                    tmp = a[b, a0 + j * n + k]
+                    a[b, a0 + j * n + k] = a[b, a0 + best * n + k]
+                    a[b, a0 + best * n + k] = tmp
+                tmp = x[b, x0 + j]
+                x[b, x0 + j] = x[b, x0 + best]
+                x[b, x0 + best] = tmp
+            pivot = a[b, a0 + j * n + j]
+            if pivot == 0.0 or not (ti.abs(pivot) < 1e300):
+                status = SOLVE_SINGULAR
+            else:
+                inv = 1.0 / pivot
+                for i in range(j + 1, n):
+                    l = a[b, a0 + i * n + j] * inv
+                    a[b, a0 + i * n + j] = l
+                    for k in range(j + 1, n):
+                        a[b, a0 + i * n + k] -= l * a[b, a0 + j * n + k]
+                    x[b, x0 + i] -= l * x[b, x0 + j]
+    if status == SOLVE_OK:
+        for ii in range(n):
+            i = n - 1 - ii
+            s = x[b, x0 + i]
+            for k in range(i + 1, n):
+                s -= a[b, a0 + i * n + k] * x[b, x0 + k]
+            x[b, x0 + i] = s / a[b, a0 + i * n + i]
+    return status
+
+
+class BlockArrowTangent:
+    """Block-arrow tangent per case, solved by condensation onto the coupling set (module doc)."""
+
+    def __init__(self, structure: BlockArrowStructure):
+        self.structure = structure
+        self.n_dofs = structure.n_dofs
+        self.storage_size = structure.storage_size
+        lay = structure.layout
+        n = structure.n_dofs
+        nc = structure.n_coupling
+        n_blocks = structure.n_blocks
+        sizes = structure.block_sizes
+        hbws = structure.block_half_bandwidths
+        band_off = lay["band"]
+        b_off = lay["strip_b"]
+        c_off = lay["strip_c"]
+        d_off = lay["coupling"]
+        violation = lay["violation"]
+        size = lay["size"]
+        starts = tuple(int(s) for s in np.concatenate([[0], np.cumsum(sizes)]))
+        nc_start = starts[-1]
+        # work: right-hand side / solution in structured order (n), then pivot rows (nc)
+        self.work_size = n + max(nc, 1)
+        piv0 = n
+
+        @ti.func
+        def zero(tangent: ti.template(), b):
+            for s in range(size):
+                tangent[b, s] = 0.0
+
+        @ti.func
+        def add(tangent: ti.template(), tangent_map: ti.template(), b, i, j, value):
+            bi = tangent_map[i, _T_BLOCK]
+            bj = tangent_map[j, _T_BLOCK]
+            lj = tangent_map[j, _T_LOCAL]
+            if bi == bj:
+                if bi == n_blocks or ti.abs(tangent_map[i, _T_LOCAL] - lj) <= tangent_map[i, _T_HBW]:
+                    tangent[b, tangent_map[i, _T_ROWBASE] + lj] += value
+                else:
+                    tangent[b, violation] += 1.0
+            elif bj == n_blocks:
+                tangent[b, tangent_map[i, _T_ROWBASE_B] + lj] += value
+            elif bi == n_blocks:
+                slot = tangent_map[j, _T_COLBASE_C] + tangent_map[i, _T_LOCAL] * tangent_map[j, _T_SIZE]
+                tangent[b, slot] += value
+            else:
+                tangent[b, violation] += 1.0
+
+        @ti.func
+        def band_factor_and_condense(tangent: ti.template(), work: ti.template(), b, k: ti.template()) -> ti.i32:
+            """LU of block k (no pivoting), X_k = A_k^-1 B_k, y_k = A_k^-1 r_k in place, and
+            D -= C_k X_k, r_c -= C_k y_k."""
+            status = SOLVE_OK
+            nk = sizes[k]
+            w = hbws[k]
+            ld = 2 * w + 1
+            a0 = band_off[k]
+            bs0 = b_off[k]
+            cs0 = c_off[k]
+            y0 = starts[k]
+            # band LU, A[i, j] at a0 + i*ld + (j - i + w); Doolittle, row i from rows above
+            for i in range(nk):
+                if status == SOLVE_OK:
+                    jlo = ti.max(0, i - w)
+                    for j in range(jlo, i):
+                        # L[i, j] = (A[i, j] - sum_{m<j} L[i, m] U[m, j]) / U[j, j]
+                        s = tangent[b, a0 + i * ld + (j - i + w)]
+                        for m in range(ti.max(jlo, j - w), j):
+                            s -= tangent[b, a0 + i * ld + (m - i + w)] * tangent[b, a0 + m * ld + (j - m + w)]
+                        tangent[b, a0 + i * ld + (j - i + w)] = s / tangent[b, a0 + j * ld + w]
+                    for j in range(i, ti.min(nk, i + w + 1)):
+                        # U[i, j] = A[i, j] - sum_{m<i} L[i, m] U[m, j]
+                        s = tangent[b, a0 + i * ld + (j - i + w)]
+                        for m in range(ti.max(jlo, j - w), i):
+                            s -= tangent[b, a0 + i * ld + (m - i + w)] * tangent[b, a0 + m * ld + (j - m + w)]
+                        tangent[b, a0 + i * ld + (j - i + w)] = s
+                    pivot = tangent[b, a0 + i * ld + w]
+                    if pivot == 0.0 or not (ti.abs(pivot) < 1e300):
+                        status = SOLVE_SINGULAR
+            if status == SOLVE_OK:
+                # forward substitution L Z = [B_k | r_k], rows of B_k contiguous (nc columns)
+                for i in range(nk):
+                    for j in range(ti.max(0, i - w), i):
+                        l = tangent[b, a0 + i * ld + (j - i + w)]
+                        for c in range(nc):
+                            tangent[b, bs0 + i * nc + c] -= l * tangent[b, bs0 + j * nc + c]
+                        work[b, y0 + i] -= l * work[b, y0 + j]
+                # back substitution U [X_k | y_k] = Z
+                for ii in range(nk):
+                    i = nk - 1 - ii
+                    for j in range(i + 1, ti.min(nk, i + w + 1)):
+                        u = tangent[b, a0 + i * ld + (j - i + w)]
+                        for c in range(nc):
+                            tangent[b, bs0 + i * nc + c] -= u * tangent[b, bs0 + j * nc + c]
+                        work[b, y0 + i] -= u * work[b, y0 + j]
+                    inv = 1.0 / tangent[b, a0 + i * ld + w]
+                    for c in range(nc):
+                        tangent[b, bs0 + i * nc + c] *= inv
+                    work[b, y0 + i] *= inv
+                # condense: D -= C_k X_k, r_c -= C_k y_k
+                for r in range(nc):
+                    for c in range(nc):
+                        s = 0.0
+                        for i in range(nk):
+                            s += tangent[b, cs0 + r * nk + i] * tangent[b, bs0 + i * nc + c]
+                        tangent[b, d_off + r * nc + c] -= s
+                    s = 0.0
+                    for i in range(nk):
+                        s += tangent[b, cs0 + r * nk + i] * work[b, y0 + i]
+                    work[b, nc_start + r] -= s
+            return status
+
+        @ti.func
+        def solve(tangent: ti.template(), tangent_map: ti.template(), work: ti.template(), b,
+                  rhs: ti.template(), x: ti.template()) -> ti.i32:
+            status = SOLVE_OK
+            if tangent[b, violation] != 0.0:
+                status = SOLVE_STRUCTURE_VIOLATION
+            for p in range(n):
+                work[b, p] = rhs[b, tangent_map[p, _T_INVPERM]]
+            for k in ti.static(range(n_blocks)):
+                if status == SOLVE_OK:
+                    status = band_factor_and_condense(tangent, work, b, k)
+            if status == SOLVE_OK and nc > 0:
+                status = _dense_lu_solve_inplace(tangent, b, d_off, nc, work, nc_start, work, piv0)
+            if status == SOLVE_OK:
+                # back out the blocks: x_k = y_k - X_k x_c
+                for k in ti.static(range(n_blocks)):
+                    for i in range(sizes[k]):
+                        s = work[b, starts[k] + i]
+                        for c in range(nc):
+                            s -= tangent[b, b_off[k] + i * nc + c] * work[b, nc_start + c]
+                        work[b, starts[k] + i] = s
+                for p in range(n):
+                    x[b, tangent_map[p, _T_INVPERM]] = work[b, p]
+            return status
+
+        self.zero = zero
+        self.add = add
+        self.solve = solve
+
+    def table(self) -> np.ndarray:
+        return self.structure.table()
+
+    def pack(self, dense: np.ndarray) -> np.ndarray:
+        return self.structure.pack(dense)
+
+
+def make_solve_kernel(storage):
+    """Kernel ``solve(tangent, tangent_map, work, rhs, x, status)`` over all cases of a storage.
+
+    ``tangent`` ``[case, storage_size]`` (packed, overwritten by its factors), ``rhs``/``x``
+    ``[case, n]``, ``status`` int32 ``[case]``. Used by the parity tests and benchmarks of the
+    solves alone; the integrator calls ``storage.solve`` inside its own kernel.
+    """
+
+    @ti.kernel
+    def solve_kernel(
+        tangent: ti.types.ndarray(dtype=ti.f64, ndim=2),
+        tangent_map: ti.types.ndarray(dtype=ti.i32, ndim=2),
+        work: ti.types.ndarray(dtype=ti.f64, ndim=2),
+        rhs: ti.types.ndarray(dtype=ti.f64, ndim=2),
+        x: ti.types.ndarray(dtype=ti.f64, ndim=2),
+        status: ti.types.ndarray(dtype=ti.i32, ndim=1),
+    ):
+        ti.loop_config(block_dim=1)
+        for b in range(tangent.shape[0]):
+            status[b] = storage.solve(tangent, tangent_map, work, b, rhs, x)
+
+    return solve_kernel
+
+
+def make_scatter_kernel(storage):
+    """Kernel ``scatter(dense, tangent, tangent_map)``: zero, then ``storage.add`` every non-zero
+    entry of ``dense`` ``[case, n, n]`` (tests the add path against :meth:`pack`)."""
+
+    @ti.kernel
+    def scatter_kernel(
+        dense: ti.types.ndarray(dtype=ti.f64, ndim=3),
+        tangent: ti.types.ndarray(dtype=ti.f64, ndim=2),
+        tangent_map: ti.types.ndarray(dtype=ti.i32, ndim=2),
+    ):
+        ti.loop_config(block_dim=1)
+        for b in range(dense.shape[0]):
+            storage.zero(tangent, b)
+            for i in range(dense.shape[1]):
+                for j in range(dense.shape[2]):
+                    if dense[b, i, j] != 0.0:
+                        storage.add(tangent, tangent_map, b, i, j, dense[b, i, j])
+
+    return scatter_kernel
+
+
+def solve_structured(storage, matrices: np.ndarray, rhs: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    """Solve ``matrices[b] x[b] = rhs[b]`` with a storage's Taichi solve (Taichi must be running).
+
+    Returns ``(x [case, n], status [case])``. Convenience for tests and benchmarks.
+    """
+    matrices = np.asarray(matrices, dtype=np.float64)
+    rhs = np.ascontiguousarray(rhs, dtype=np.float64)
+    n_cases = matrices.shape[0]
+    tangent = storage.pack(matrices)
+    work = np.zeros((n_cases, storage.work_size))
+    x = np.zeros_like(rhs)
+    status = np.zeros(n_cases, dtype=np.int32)
+    _solve_kernel_for(storage)(tangent, storage.table(), work, rhs, x, status)
+    return x, status
+
+
+def _solve_kernel_for(storage):
+    kernel = getattr(storage, "_solve_kernel", None)
+    if kernel is None:
+        kernel = make_solve_kernel(storage)
+        storage._solve_kernel = kernel
+    return kernel
