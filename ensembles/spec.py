@@ -1,0 +1,641 @@
+"""Ensemble specs: a TOML file naming a base configuration, the axes to vary and the run settings.
+
+A spec is pure data (:class:`EnsembleSpec`); it names the base configuration (a file or a
+built-in model) but does not load it: loading belongs to the model's batch runner
+(``tiltti.ensembles.run``). :func:`expand_cases` turns a spec plus the loaded base
+configuration into :class:`Case` objects, each with its own configuration.
+
+Configurations are trees of frozen dataclasses (tuples of dataclasses are indexed:
+``wing.bodies.0.mass_kg``). An axis names a leaf by its dotted path (``wing.stiffness_scale.flap``);
+:func:`replace_path` rebuilds the tree with ``dataclasses.replace`` along that path. Validation
+protocol: a configuration rejects a bad value by raising ``ValueError`` whose message names the
+field, the value and the allowed range -- from ``__post_init__`` for any frozen-dataclass tree, or,
+for the core ``tiltti.config.Configuration``, from ``tiltti.config.replaced``, which re-validates
+the whole configuration (its ``ConfigError`` is a ``ValueError``). The :class:`SpecError` raised
+here adds the spec file, the axis and the value.
+
+Spec layout (every key is checked; an unknown key is an error naming the nearest valid ones)::
+
+    model = "tiltrotor"            # batch runner in the registry (tiltti.ensembles.command)
+    base = "mtr_baseline"          # built-in configuration name, or a file relative to the spec
+    modes = ["beam", "chord"]      # modes to excite
+
+    [run]                          # run settings
+    batch_size = 32                # cases per batch (default: sized to memory_mb)
+    memory_mb = 1024               # memory budget of one batch
+    record_revs = 50               # any other key is a model option, passed to the runner
+
+    [[axis]]                       # full grid over axes (and groups), first axis slowest
+    path = "flight.airspeed_kt"
+    range = { start = 0, stop = 200, step = 20 }      # stop included when on the grid
+
+    [[axis]]                       # axes sharing a group are zipped (equal lengths)
+    path = "wing.stiffness_scale.flap"
+    linspace = { start = 0.2, stop = 2.0, num = 5 }
+    group = "stiffness"
+
+    [[axis]]
+    path = "wing.stiffness_scale.lag"
+    logspace = { start = 0.2, stop = 2.0, num = 5 }   # end values, not exponents
+    group = "stiffness"
+
+    [sampling]                     # Latin hypercube, one more (outermost) zipped group
+    method = "latin_hypercube"
+    samples = 20
+    seed = 7
+    [[sampling.axis]]
+    path = "wing.stiffness_scale.torsion"
+    low = 0.8
+    high = 1.2
+    scale = "linear"               # or "log"
+
+Case order: the sampling group first (outermost), then the grid groups in the order their first
+axis appears, the last one fastest (``itertools.product`` order).
+"""
+
+from __future__ import annotations
+
+import dataclasses
+import difflib
+import enum
+import itertools
+import math
+import tomllib
+from collections.abc import Mapping, Sequence
+from dataclasses import dataclass
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+
+
+class SpecError(ValueError):
+    """An ensemble spec that cannot be used; the message names the file, the key and the value."""
+
+
+# --------------------------------------------------------------------------------------------
+# Paths in a tree of frozen dataclasses
+
+
+def _children(node: Any) -> dict[str, Any]:
+    """The addressable parts of ``node``: fields of a dataclass (those with ``compare=False``,
+    such as a ``source`` label, are not part of the model), items of a tuple of dataclasses."""
+    if dataclasses.is_dataclass(node) and not isinstance(node, type):
+        return {f.name: getattr(node, f.name) for f in dataclasses.fields(node) if f.compare}
+    if isinstance(node, tuple) and node and all(_children(item) for item in node):
+        return {str(i): item for i, item in enumerate(node)}
+    return {}
+
+
+def leaf_paths(configuration: Any) -> tuple[str, ...]:
+    """Every dotted path to a leaf of the tree (``wing.stiffness_scale.flap``,
+    ``wing.bodies.0.mass_kg``): a value that is neither a dataclass nor a tuple of dataclasses."""
+    paths: list[str] = []
+    for name, child in _children(configuration).items():
+        below = leaf_paths(child) if _children(child) else ()
+        if below:
+            paths.extend(f"{name}.{sub}" for sub in below)
+        else:
+            paths.append(name)
+    return tuple(paths)
+
+
+def unknown_path_message(configuration: Any, path: str) -> str:
+    """Why ``path`` names no leaf of ``configuration``, with the valid paths nearest to it."""
+    valid = leaf_paths(configuration)
+    near = difflib.get_close_matches(path, valid, n=5, cutoff=0.6)
+    if not near:
+        # no close match over whole paths: list what exists where the path stops being valid
+        node, prefix = configuration, ""
+        for part in path.split("."):
+            if part not in _children(node):
+                break
+            node, prefix = _children(node)[part], f"{prefix}{part}."
+        near = [f"{prefix}{name}" for name in _children(node)] or list(valid[:5])
+    return f"unknown configuration path {path!r}; nearest valid paths: {', '.join(near)}"
+
+
+def get_path(configuration: Any, path: str) -> Any:
+    """The value of the leaf at dotted ``path``; ``SpecError`` if the tree has no such leaf."""
+    if path not in leaf_paths(configuration):
+        raise SpecError(unknown_path_message(configuration, path))
+    node = configuration
+    for part in path.split("."):
+        node = _children(node)[part]
+    return node
+
+
+def replace_path(configuration: Any, path: str, value: Any) -> Any:
+    """A copy of the tree with the leaf at dotted ``path`` set to ``value``.
+
+    Every dataclass on the way is rebuilt with ``dataclasses.replace`` (tuples by slicing), so a
+    class that validates in ``__post_init__`` sees the new value (and may raise ``ValueError``).
+    """
+    get_path(configuration, path)
+    head, _, rest = path.partition(".")
+    child = getattr(configuration, head) if not head.isdigit() else configuration[int(head)]
+    new_child = replace_path(child, rest, value) if rest else value
+    if head.isdigit():
+        i = int(head)
+        return configuration[:i] + (new_child,) + configuration[i + 1:]
+    return dataclasses.replace(configuration, **{head: new_child})
+
+
+def validated_replace(configuration: Any, path: str, value: Any) -> Any:
+    """:func:`replace_path`, or ``tiltti.config.replaced`` for a ``tiltti.config.Configuration``.
+
+    The core configuration checks its values in ``configuration_from_dict`` rather than in
+    ``__post_init__``; ``replaced`` re-validates through it and raises ``ConfigError`` (a
+    ``ValueError``) naming the field, the value and the allowed range.
+    """
+    from tiltti import config as core_config
+
+    if isinstance(configuration, core_config.Configuration):
+        get_path(configuration, path)
+        return core_config.replaced(configuration, path, value)
+    return replace_path(configuration, path, value)
+
+
+def coerce_value(current: Any, value: Any) -> Any:
+    """``value`` (as read from TOML) converted to the type of the field's ``current`` value.
+
+    Raises
+    ------
+    TypeError
+        When the value cannot stand for the field (for example a string for a float field).
+    """
+    if current is None:
+        return value
+    if isinstance(current, bool) or isinstance(value, bool):
+        if isinstance(current, bool) and isinstance(value, bool):
+            return value
+        raise TypeError(f"expected {type(current).__name__}, got {type(value).__name__}")
+    if isinstance(current, enum.Enum):
+        enum_type = type(current)
+        for member in enum_type:
+            if value == member.value or value == member.name:
+                return member
+        allowed = ", ".join(repr(member.value) for member in enum_type)
+        raise TypeError(f"expected one of {allowed}")
+    if isinstance(current, (float, np.floating)) and isinstance(value, (int, float)):
+        return float(value)
+    if isinstance(current, (int, np.integer)) and isinstance(value, int):
+        return int(value)
+    if isinstance(current, tuple) and isinstance(value, (list, tuple)):
+        return tuple(value)
+    if isinstance(value, type(current)):
+        return value
+    raise TypeError(f"expected {type(current).__name__}, got {type(value).__name__}")
+
+
+def with_value(configuration: Any, path: str, value: Any, where: str) -> Any:
+    """``replace_path`` with type coercion; any rejection becomes a ``SpecError`` naming ``where``.
+
+    Parameters
+    ----------
+    where:
+        What to blame, for example ``"spec.toml: axis 'wing.stiffness_scale.flap'"``.
+    """
+    try:
+        current = get_path(configuration, path)
+    except SpecError as exc:
+        raise SpecError(f"{where}: {exc}") from None
+    try:
+        return validated_replace(configuration, path, coerce_value(current, value))
+    except (TypeError, ValueError) as exc:
+        raise SpecError(f"{where}: value {value!r} is not allowed: {exc}") from exc
+
+
+# --------------------------------------------------------------------------------------------
+# The spec
+
+
+@dataclass(frozen=True)
+class Axis:
+    """One configuration field varied over a list of values.
+
+    Attributes
+    ----------
+    path:
+        Dotted path of the field in the configuration tree.
+    values:
+        The values, in order (already expanded from a range, linspace or logspace).
+    group:
+        Axes sharing a group are zipped (taken together, equal lengths); ``None``: its own group.
+    """
+
+    path: str
+    values: tuple[Any, ...]
+    group: str | None = None
+
+
+@dataclass(frozen=True)
+class SampledAxis:
+    """A field drawn by Latin hypercube sampling between ``low`` and ``high``.
+
+    ``scale = "log"`` samples uniformly in the logarithm (both bounds positive).
+    """
+
+    path: str
+    low: float
+    high: float
+    scale: str = "linear"
+
+
+@dataclass(frozen=True)
+class LatinHypercube:
+    """Latin hypercube sampling: ``samples`` points, one per stratum along every axis."""
+
+    samples: int
+    seed: int
+    axes: tuple[SampledAxis, ...]
+
+
+@dataclass(frozen=True)
+class RunSettings:
+    """How to run the cases.
+
+    Attributes
+    ----------
+    modes:
+        Modes to excite (names the model understands, for example ``"beam"``, ``"chord"``).
+    batch_size:
+        Cases per batch; ``None``: as many as fit in ``memory_mb``.
+    memory_mb:
+        Memory budget of one batch, in MiB (used when ``batch_size`` is ``None``).
+    options:
+        Model-specific settings as sorted ``(name, value)`` pairs; read with :meth:`option`.
+    """
+
+    modes: tuple[str, ...] = ()
+    batch_size: int | None = None
+    memory_mb: float = 1024.0
+    options: tuple[tuple[str, Any], ...] = ()
+
+    def option(self, name: str, default: Any = None) -> Any:
+        """The model option ``name``, or ``default`` when the spec does not set it."""
+        return dict(self.options).get(name, default)
+
+
+@dataclass(frozen=True)
+class EnsembleSpec:
+    """A parsed ensemble spec (see the module docstring for the TOML layout).
+
+    Attributes
+    ----------
+    source:
+        The spec file (or a label such as ``"<string>"``), used in error messages.
+    text:
+        The spec text exactly as read (it is archived and hashed for resuming).
+    model:
+        Name of the batch runner in the registry.
+    base:
+        Built-in configuration name, or a configuration file (relative to the spec's folder).
+    axes:
+        Grid and zipped axes.
+    sampling:
+        Latin hypercube sampling, or ``None``.
+    run:
+        Run settings, including the modes to excite.
+    """
+
+    source: str
+    text: str
+    model: str
+    base: str
+    axes: tuple[Axis, ...] = ()
+    sampling: LatinHypercube | None = None
+    run: RunSettings = RunSettings()
+
+    @property
+    def directory(self) -> Path:
+        """The folder relative to which ``base`` is looked up."""
+        return Path(self.source).resolve().parent
+
+    @property
+    def axis_paths(self) -> tuple[str, ...]:
+        """Paths of every axis, grid and sampled, in spec order (sampled last)."""
+        sampled = tuple(axis.path for axis in self.sampling.axes) if self.sampling else ()
+        return tuple(axis.path for axis in self.axes) + sampled
+
+
+@dataclass(frozen=True)
+class Case:
+    """One member of the ensemble.
+
+    Attributes
+    ----------
+    index:
+        Position in the ensemble (0-based, the ``case`` coordinate of the archive).
+    values:
+        ``(path, value)`` for every axis, in the order of :attr:`EnsembleSpec.axis_paths`.
+    sample:
+        Latin hypercube sample number, or ``None`` without sampling.
+    configuration:
+        The full configuration of this case.
+    """
+
+    index: int
+    values: tuple[tuple[str, Any], ...]
+    sample: int | None
+    configuration: Any
+
+    def value(self, path: str) -> Any:
+        """The value of axis ``path`` in this case."""
+        return dict(self.values)[path]
+
+
+# --------------------------------------------------------------------------------------------
+# Parsing
+
+
+def _check_keys(table: Mapping[str, Any], allowed: Sequence[str], where: str) -> None:
+    for key in table:
+        if key not in allowed:
+            near = difflib.get_close_matches(key, allowed, n=3, cutoff=0.5) or list(allowed)
+            raise SpecError(f"{where}: unknown key {key!r}; valid keys near it: {', '.join(near)}")
+
+
+def _require(table: Mapping[str, Any], key: str, kind: type | tuple[type, ...], where: str) -> Any:
+    if key not in table:
+        raise SpecError(f"{where}: missing key {key!r}")
+    value = table[key]
+    if not isinstance(value, kind) or (isinstance(value, bool) and bool not in _as_tuple(kind)):
+        raise SpecError(f"{where}: {key} = {value!r} must be {_kind_name(kind)}")
+    return value
+
+
+def _as_tuple(kind: type | tuple[type, ...]) -> tuple[type, ...]:
+    return kind if isinstance(kind, tuple) else (kind,)
+
+
+def _kind_name(kind: type | tuple[type, ...]) -> str:
+    return " or ".join(k.__name__ for k in _as_tuple(kind))
+
+
+def _tidy(value: float) -> float:
+    """Round to 12 significant digits, so that ``0.1 * 3`` is stored as ``0.3``."""
+    return float(f"{value:.12g}")
+
+
+def range_values(start: float, stop: float, step: float, where: str) -> tuple[float, ...]:
+    """``start, start + step, ...`` up to ``stop`` included when it lies on the grid.
+
+    Integers in, integers out. ``step`` must be non-zero and point from ``start`` to ``stop``.
+    """
+    if step == 0 or (stop - start) * step < 0:
+        raise SpecError(f"{where}: range step {step!r} does not lead from {start!r} to {stop!r}")
+    count = int(math.floor((stop - start) / step + 1e-9)) + 1
+    if all(isinstance(v, int) for v in (start, stop, step)):
+        return tuple(start + i * step for i in range(count))
+    return tuple(_tidy(start + i * step) for i in range(count))
+
+
+def linspace_values(start: float, stop: float, num: int, where: str) -> tuple[float, ...]:
+    """``num`` equally spaced values from ``start`` to ``stop``, both included."""
+    if num < 1:
+        raise SpecError(f"{where}: linspace num = {num} must be at least 1")
+    return tuple(_tidy(v) for v in np.linspace(start, stop, num))
+
+
+def logspace_values(start: float, stop: float, num: int, where: str) -> tuple[float, ...]:
+    """``num`` values from ``start`` to ``stop`` (end values, not exponents), equal ratios."""
+    if num < 1:
+        raise SpecError(f"{where}: logspace num = {num} must be at least 1")
+    if start <= 0 or stop <= 0:
+        raise SpecError(f"{where}: logspace start {start!r} and stop {stop!r} must be positive")
+    return tuple(_tidy(v) for v in np.geomspace(start, stop, num))
+
+
+_NUMBER = (int, float)
+_VALUE_FORMS = ("values", "range", "linspace", "logspace")
+
+
+def _axis_values(table: Mapping[str, Any], where: str) -> tuple[Any, ...]:
+    forms = [form for form in _VALUE_FORMS if form in table]
+    if len(forms) != 1:
+        raise SpecError(f"{where}: give exactly one of {', '.join(_VALUE_FORMS)} (got {forms})")
+    form = forms[0]
+    if form == "values":
+        values = _require(table, "values", list, where)
+        if not values:
+            raise SpecError(f"{where}: values is empty")
+        return tuple(values)
+    sub = _require(table, form, dict, where)
+    sub_where = f"{where} {form}"
+    if form == "range":
+        _check_keys(sub, ("start", "stop", "step"), sub_where)
+        return range_values(*(_require(sub, k, _NUMBER, sub_where) for k in ("start", "stop", "step")),
+                            where=sub_where)
+    _check_keys(sub, ("start", "stop", "num"), sub_where)
+    start, stop = (_require(sub, k, _NUMBER, sub_where) for k in ("start", "stop"))
+    num = _require(sub, "num", int, sub_where)
+    expand = linspace_values if form == "linspace" else logspace_values
+    return expand(start, stop, num, sub_where)
+
+
+def _parse_axis(table: Any, where: str) -> Axis:
+    if not isinstance(table, dict):
+        raise SpecError(f"{where}: must be a table ([[axis]])")
+    _check_keys(table, ("path", "group") + _VALUE_FORMS, where)
+    path = _require(table, "path", str, where)
+    where = f"{where} ({path!r})"
+    group = _require(table, "group", str, where) if "group" in table else None
+    return Axis(path=path, values=_axis_values(table, where), group=group)
+
+
+def _parse_sampled_axis(table: Any, where: str) -> SampledAxis:
+    if not isinstance(table, dict):
+        raise SpecError(f"{where}: must be a table ([[sampling.axis]])")
+    _check_keys(table, ("path", "low", "high", "scale"), where)
+    path = _require(table, "path", str, where)
+    where = f"{where} ({path!r})"
+    low, high = (float(_require(table, k, _NUMBER, where)) for k in ("low", "high"))
+    scale = table.get("scale", "linear")
+    if scale not in ("linear", "log"):
+        raise SpecError(f"{where}: scale = {scale!r} must be 'linear' or 'log'")
+    if not low < high:
+        raise SpecError(f"{where}: low = {low!r} must be below high = {high!r}")
+    if scale == "log" and low <= 0:
+        raise SpecError(f"{where}: log scale needs low > 0, got low = {low!r}")
+    return SampledAxis(path=path, low=low, high=high, scale=scale)
+
+
+def _parse_sampling(table: Any, where: str) -> LatinHypercube:
+    if not isinstance(table, dict):
+        raise SpecError(f"{where}: must be a table")
+    _check_keys(table, ("method", "samples", "seed", "axis"), where)
+    method = table.get("method", "latin_hypercube")
+    if method != "latin_hypercube":
+        raise SpecError(f"{where}: method = {method!r}; the only method is 'latin_hypercube'")
+    samples = _require(table, "samples", int, where)
+    if samples < 1:
+        raise SpecError(f"{where}: samples = {samples} must be at least 1")
+    seed = _require(table, "seed", int, where)
+    axis_tables = _require(table, "axis", list, where)
+    axes = tuple(_parse_sampled_axis(t, f"{where}.axis[{i}]") for i, t in enumerate(axis_tables))
+    if not axes:
+        raise SpecError(f"{where}: needs at least one [[sampling.axis]]")
+    return LatinHypercube(samples=samples, seed=seed, axes=axes)
+
+
+def _freeze(value: Any) -> Any:
+    if isinstance(value, list):
+        return tuple(_freeze(v) for v in value)
+    if isinstance(value, dict):
+        return tuple(sorted((k, _freeze(v)) for k, v in value.items()))
+    return value
+
+
+def _parse_run(table: Any, modes: tuple[str, ...], where: str) -> RunSettings:
+    if not isinstance(table, dict):
+        raise SpecError(f"{where}: must be a table")
+    batch_size = None
+    if "batch_size" in table:
+        batch_size = _require(table, "batch_size", int, where)
+        if batch_size < 1:
+            raise SpecError(f"{where}: batch_size = {batch_size} must be at least 1")
+    memory_mb = float(table.get("memory_mb", RunSettings.memory_mb))
+    if not memory_mb > 0:
+        raise SpecError(f"{where}: memory_mb = {memory_mb} must be positive")
+    options = tuple(sorted((k, _freeze(v)) for k, v in table.items()
+                           if k not in ("batch_size", "memory_mb")))
+    return RunSettings(modes=modes, batch_size=batch_size, memory_mb=memory_mb, options=options)
+
+
+_TOP_KEYS = ("model", "base", "modes", "run", "axis", "sampling")
+
+
+def parse_spec(text: str, source: str = "<string>") -> EnsembleSpec:
+    """Parse spec ``text`` (TOML); ``source`` names it in error messages and locates ``base``."""
+    try:
+        data = tomllib.loads(text)
+    except tomllib.TOMLDecodeError as exc:
+        raise SpecError(f"{source}: not valid TOML: {exc}") from None
+    _check_keys(data, _TOP_KEYS, source)
+    model = _require(data, "model", str, source)
+    base = _require(data, "base", str, source)
+    modes = tuple(_require(data, "modes", list, source)) if "modes" in data else ()
+    if not all(isinstance(mode, str) for mode in modes):
+        raise SpecError(f"{source}: modes = {list(modes)!r} must be a list of strings")
+    axis_tables = _require(data, "axis", list, source) if "axis" in data else []
+    axes = tuple(_parse_axis(t, f"{source}: axis[{i}]") for i, t in enumerate(axis_tables))
+    sampling = _parse_sampling(data["sampling"], f"{source}: sampling") if "sampling" in data else None
+    spec = EnsembleSpec(
+        source=source, text=text, model=model, base=base, axes=axes, sampling=sampling,
+        run=_parse_run(data.get("run", {}), modes, f"{source}: run"),
+    )
+    _check_axis_layout(spec)
+    return spec
+
+
+def load_spec(path: str | Path) -> EnsembleSpec:
+    """Read and parse the spec file at ``path``."""
+    path = Path(path)
+    try:
+        text = path.read_text(encoding="utf-8")
+    except OSError as exc:
+        raise SpecError(f"{path}: cannot read the spec: {exc.strerror}") from None
+    return parse_spec(text, str(path))
+
+
+def _check_axis_layout(spec: EnsembleSpec) -> None:
+    seen: set[str] = set()
+    for path in spec.axis_paths:
+        if path in seen:
+            raise SpecError(f"{spec.source}: axis {path!r} is given twice")
+        seen.add(path)
+    for group, axes in _groups(spec.axes):
+        lengths = {axis.path: len(axis.values) for axis in axes}
+        if len(set(lengths.values())) > 1:
+            raise SpecError(f"{spec.source}: zipped axes of group {group!r} differ in length: "
+                            f"{lengths}")
+
+
+# --------------------------------------------------------------------------------------------
+# Expansion
+
+
+def _groups(axes: Sequence[Axis]) -> list[tuple[str | None, list[Axis]]]:
+    """Axes gathered into zip groups, in order of first appearance; ungrouped axes alone."""
+    groups: list[tuple[str | None, list[Axis]]] = []
+    by_name: dict[str, list[Axis]] = {}
+    for axis in axes:
+        if axis.group is None:
+            groups.append((None, [axis]))
+        elif axis.group in by_name:
+            by_name[axis.group].append(axis)
+        else:
+            by_name[axis.group] = [axis]
+            groups.append((axis.group, by_name[axis.group]))
+    return groups
+
+
+def latin_hypercube_unit(samples: int, dimensions: int, seed: int) -> np.ndarray:
+    """Latin hypercube in the unit cube: ``[samples, dimensions]``, one point per stratum.
+
+    Along every dimension the ``samples`` strata ``[k/samples, (k+1)/samples)`` hold exactly one
+    point each (McKay, Beckman & Conover 1979); the permutations and the positions inside the
+    strata come from ``numpy.random.default_rng(seed)``.
+    """
+    rng = np.random.default_rng(seed)
+    strata = np.stack([rng.permutation(samples) for _ in range(dimensions)], axis=1)
+    return (strata + rng.random((samples, dimensions))) / samples
+
+
+def sampled_values(sampling: LatinHypercube) -> list[tuple[float, ...]]:
+    """The Latin hypercube samples mapped onto each axis's bounds: one tuple per sample."""
+    unit = latin_hypercube_unit(sampling.samples, len(sampling.axes), sampling.seed)
+    columns = []
+    for j, axis in enumerate(sampling.axes):
+        if axis.scale == "log":
+            low, high = math.log(axis.low), math.log(axis.high)
+            columns.append(np.exp(low + unit[:, j] * (high - low)))
+        else:
+            columns.append(axis.low + unit[:, j] * (axis.high - axis.low))
+    return [tuple(float(column[i]) for column in columns) for i in range(sampling.samples)]
+
+
+def _check_each_value(spec: EnsembleSpec, base: Any) -> None:
+    """Apply every axis value to the base alone, so an error names the one axis responsible."""
+    for axis in spec.axes:
+        for value in axis.values:
+            with_value(base, axis.path, value, f"{spec.source}: axis {axis.path!r}")
+    for axis in spec.sampling.axes if spec.sampling else ():
+        for value in (axis.low, axis.high):
+            with_value(base, axis.path, value, f"{spec.source}: sampling axis {axis.path!r}")
+
+
+def expand_cases(spec: EnsembleSpec, base: Any) -> tuple[Case, ...]:
+    """All cases of ``spec`` on the base configuration ``base`` (see the module docstring).
+
+    Raises
+    ------
+    SpecError
+        For an unknown path (with the nearest valid ones), a value of the wrong type or one that
+        the configuration rejects (naming the axis and the value), or a combination of values
+        that the configuration rejects (naming the case and its values).
+    """
+    _check_each_value(spec, base)
+    # each choice is ((path, value), ...) for one group; the sampling group comes first
+    choices: list[list[tuple[tuple[str, Any], ...]]] = []
+    if spec.sampling:
+        paths = [axis.path for axis in spec.sampling.axes]
+        choices.append([tuple(zip(paths, row)) for row in sampled_values(spec.sampling)])
+    for _, axes in _groups(spec.axes):
+        columns = zip(*(axis.values for axis in axes))
+        choices.append([tuple(zip((axis.path for axis in axes), row)) for row in columns])
+    order = {path: i for i, path in enumerate(spec.axis_paths)}
+    grid_size = math.prod(len(choice) for choice in choices[1:]) if spec.sampling else 0
+    cases = []
+    for index, combination in enumerate(itertools.product(*choices)):
+        values = tuple(sorted((pair for group in combination for pair in group),
+                              key=lambda pair: order[pair[0]]))
+        configuration = base
+        for path, value in values:
+            configuration = with_value(configuration, path, value,
+                                       f"{spec.source}: case {index} {dict(values)}")
+        values = tuple((path, get_path(configuration, path)) for path, _ in values)  # as stored
+        sample = index // grid_size if spec.sampling else None
+        cases.append(Case(index=index, values=values, sample=sample, configuration=configuration))
+    return tuple(cases)
