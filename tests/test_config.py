@@ -120,6 +120,7 @@ def test_dotted_paths_read_and_replace_with_validation():
         ("rotor.fan_plot_rpm", [100, 50, 4], r"rotor\.fan_plot_rpm\.1 = 50"),
         ("wing.structural_damping", [{"frequency_hz": 5.0, "damping_ratio": 0.01}], "exactly 3"),
         ("wing.sections.mass_radius_chordwise", 0.0, "torsional inertia must be positive"),
+        ("wing.sections.cg_offset", 0.1, r"mass_radius_chordwise\.0 = 0\.05.*>= \|cg_offset\| = 0\.1"),
     ],
 )
 def test_bad_values_name_file_field_value_and_range(path, value, message):

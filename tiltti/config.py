@@ -149,6 +149,8 @@ class SectionTable:
 
     ``station_m`` runs from 0 (beam root) to the beam length, strictly increasing; every other
     field is a column of CONTRIBUTING.md (units in :data:`SECTION_UNITS`), one value per station.
+    The mass radii are about the elastic axis (``tiltti.beam.SectionProperties``), so
+    ``mass_radius_chordwise >= |cg_offset|``; ``pretwist`` is the section angle before root pitch.
     In TOML a column may be a single number, meaning the same value at every station.
     """
 
@@ -205,6 +207,11 @@ class SectionTable:
                 "mass_radius_chordwise**2 + mass_radius_thickness**2 > 0 at every station "
                 "(the torsional inertia must be positive)",
             )
+        for i, (rc, e) in enumerate(zip(columns["mass_radius_chordwise"], columns["cg_offset"])):
+            if rc < abs(e):
+                raise where.at("mass_radius_chordwise").at(i).error(
+                    rc, f">= |cg_offset| = {abs(e):g} m (the radius is about the elastic axis, tiltti.beam)"
+                )
         return SectionTable(station_m=station_values, **columns)
 
     def at(self, name: str, station_m):
@@ -212,6 +219,25 @@ class SectionTable:
         import numpy as np
 
         return np.interp(station_m, self.station_m, getattr(self, name))
+
+
+def _mesh_stations(data: Mapping[str, Any], where: _Where, length_m: float, elements: int) -> tuple[float, ...]:
+    """Optional explicit node stations (0 .. length, strictly increasing, elements + 1 of them)."""
+    raw = data.get("node_station_m", [])
+    spot = where.at("node_station_m")
+    if not isinstance(raw, (list, tuple)):
+        raise spot.error(raw, f"[] (uniform elements) or {elements + 1} stations from 0 to {length_m:g} m")
+    if not raw:
+        return ()
+    values = tuple(_check_number(v, spot.at(i), 0.0, length_m * (1 + 1e-9), True) for i, v in enumerate(raw))
+    if (
+        len(values) != elements + 1
+        or abs(values[0]) > 1e-12
+        or abs(values[-1] - length_m) > 1e-9 * max(length_m, 1)
+        or any(b <= a for a, b in zip(values, values[1:]))
+    ):
+        raise spot.error(list(raw), f"{elements + 1} strictly increasing stations from 0 to {length_m:g} m")
+    return values
 
 
 @dataclass(frozen=True)
@@ -335,7 +361,8 @@ class WingConfig:
     """Cantilevered semispan wing: beam sections, mesh, sweep, fairings, structural damping.
 
     ``sweep_deg`` (forward sweep positive) rotates the wing about the vertical while the rotor keeps
-    facing the wind; the span length is unchanged. ``structural_damping`` is empty or holds three
+    facing the wind; the span length is unchanged. ``node_station_m``: element end stations
+    (empty: ``elements`` equal elements). ``structural_damping`` is empty or holds three
     (frequency, damping ratio) targets for the Caughey series (``tiltti.caughey``).
     """
 
@@ -347,11 +374,12 @@ class WingConfig:
     fairings: Fairings = Fairings()
     bodies: tuple[ConcentratedBody, ...] = ()
     structural_damping: tuple[DampingTarget, ...] = ()
+    node_station_m: tuple[float, ...] = ()
 
     @staticmethod
     def from_dict(data: Mapping[str, Any], where: _Where) -> "WingConfig":
         names = ("semispan_m", "elements", "sections", "sweep_deg", "stiffness_scale", "fairings", "bodies",
-                 "structural_damping")
+                 "structural_damping", "node_station_m")
         _check_keys(data, names, where)
         length = _number(data, "semispan_m", where, 0.0, 100.0, low_inclusive=False)
         damping = tuple(
@@ -360,15 +388,17 @@ class WingConfig:
         )
         if len(damping) not in (0, 3):
             raise where.at("structural_damping").error(data["structural_damping"], "none or exactly 3 targets")
+        elements = _integer(data, "elements", where, 1, 400)
         return WingConfig(
             semispan_m=length,
-            elements=_integer(data, "elements", where, 1, 400),
+            elements=elements,
             sections=SectionTable.from_dict(_table(data, "sections", where), where.at("sections"), length),
             sweep_deg=_number(data, "sweep_deg", where, -60.0, 60.0, default=0.0),
             stiffness_scale=StiffnessScale.from_dict(data.get("stiffness_scale", {}), where.at("stiffness_scale")),
             fairings=Fairings.from_dict(data.get("fairings", {}), where.at("fairings"), length),
             bodies=_bodies(data, where, length),
             structural_damping=damping,
+            node_station_m=_mesh_stations(data, where, length, elements),
         )
 
 
@@ -472,21 +502,25 @@ class BladeConfig:
     """One blade: a beam from the hub radius to the rotor radius, cantilevered at the hub.
 
     Section stations run from 0 at the blade root (the hub radius) to ``radius_m - hub_radius_m``.
+    ``node_station_m``: element end stations (empty: ``elements`` equal elements).
     """
 
     elements: int
     sections: SectionTable
     stiffness_scale: StiffnessScale = StiffnessScale()
     bodies: tuple[ConcentratedBody, ...] = ()
+    node_station_m: tuple[float, ...] = ()
 
     @staticmethod
     def from_dict(data: Mapping[str, Any], where: _Where, length_m: float) -> "BladeConfig":
-        _check_keys(data, ("elements", "sections", "stiffness_scale", "bodies"), where)
+        _check_keys(data, ("elements", "sections", "stiffness_scale", "bodies", "node_station_m"), where)
+        elements = _integer(data, "elements", where, 1, 400)
         return BladeConfig(
-            elements=_integer(data, "elements", where, 1, 400),
+            elements=elements,
             sections=SectionTable.from_dict(_table(data, "sections", where), where.at("sections"), length_m),
             stiffness_scale=StiffnessScale.from_dict(data.get("stiffness_scale", {}), where.at("stiffness_scale")),
             bodies=_bodies(data, where, length_m),
+            node_station_m=_mesh_stations(data, where, length_m, elements),
         )
 
 
