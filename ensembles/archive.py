@@ -60,7 +60,7 @@ def encode_status(ds: xr.Dataset) -> xr.Dataset:
         return ds
     codes = {meaning: code for code, meaning in enumerate(STATUS_MEANINGS)}
     status = ds["status"]
-    unknown = sorted(set(np.unique(status.values)) - set(codes))
+    unknown = sorted(set(np.asarray(status.values, dtype=str).tolist()) - set(codes))
     if unknown:
         raise ArchiveError(f"status values {unknown} are not among {STATUS_MEANINGS}")
     flags = np.array([codes[value] for value in status.values.ravel()], dtype=np.int8)
@@ -208,11 +208,11 @@ def check_batch(ds: xr.Dataset, cases: int, where: str) -> None:
         raise ArchiveError(f"{where}: {ds.sizes[CASE]} cases returned for {cases} configurations")
     if "status" not in ds.data_vars or ds["status"].dims != (CASE,):
         raise ArchiveError(f"{where}: no per-case 'status' variable")
-    unknown = sorted(set(np.asarray(ds["status"].values, dtype=str)) - set(STATUS_MEANINGS))
+    unknown = sorted(set(np.asarray(ds["status"].values, dtype=str).tolist()) - set(STATUS_MEANINGS))
     if unknown:
         raise ArchiveError(f"{where}: status values {unknown}; allowed: {', '.join(STATUS_MEANINGS)}")
     for name, variable in ds.variables.items():
-        if name == CASE or variable.dtype.kind not in "biuf" or name == "status":
+        if name == CASE or variable.dtype.kind not in "iuf" or name == "status":
             continue
         missing = [key for key in ("units", "long_name") if key not in variable.attrs]
         if missing:
