@@ -51,3 +51,16 @@ def test_client_needs_one_of_scheduler_or_workers(kwargs, message):
     with pytest.raises(ValueError, match=message):
         with dask_client(**kwargs):
             pass
+
+
+def test_command_runs_on_a_local_cluster(tmp_path, capsys):
+    from test_ensembles_run import _command
+
+    spec_path = write_spec(tmp_path)
+    assert _command(["run", str(spec_path), "-o", str(tmp_path / "dask.nc"), "--workers", "2",
+                     "--no-progress", "--runner", "test_ensembles_run:OscillatorRunner"]) == 0
+    assert capsys.readouterr().out.startswith("12 cases (6 ok, 6 diverged, 0 failed); 3 batches")
+    reference = run_ensemble(load_spec(spec_path), OscillatorRunner(), tmp_path / "local.nc",
+                             progress=False)
+    xr.testing.assert_identical(without_history(archive.read_netcdf(tmp_path / "dask.nc")),
+                                without_history(archive.read_netcdf(reference.output)))

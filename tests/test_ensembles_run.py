@@ -459,3 +459,62 @@ def test_run_settings_reach_the_runner(tmp_path):
     assert ds.sizes["time"] == 51 and list(ds["channel"].values) == ["beam", "chord"]
     with pytest.raises(ValueError, match="unknown run settings"):
         OscillatorRunner().check_settings(RunSettings(modes=("beam",), options=(("x", 1),)))
+
+
+# ---------------------------------------------------------------------------------------------
+# The command
+
+
+def _command(argv: list[str]) -> int:
+    import argparse
+
+    from tiltti.ensembles.command import add_parser
+
+    parser = argparse.ArgumentParser(prog="tiltti")
+    add_parser(parser.add_subparsers())
+    args = parser.parse_args(argv)
+    return args.func(args)
+
+
+def test_command_runs_a_spec_with_a_registered_runner(tmp_path, monkeypatch, capsys):
+    from tiltti.ensembles import command
+
+    monkeypatch.setitem(command.RUNNER_FACTORIES, "oscillator", OscillatorRunner)
+    out = tmp_path / "out.nc"
+    assert _command(["run", str(write_spec(tmp_path)), "-o", str(out), "--batch-size", "4",
+                     "--no-progress"]) == 0
+    printed = capsys.readouterr().out
+    assert printed.startswith("12 cases (6 ok, 6 diverged, 0 failed); 3 batches run; archive ")
+    ds = archive.read_netcdf(out)
+    assert ds.sizes["case"] == 12
+    assert ds.attrs["history"].endswith(f"tiltti run {tmp_path / 'spec.toml'} -o {out}")
+    # the same again resumes every batch
+    assert _command(["run", str(tmp_path / "spec.toml"), "-o", str(out), "--batch-size", "4",
+                     "--no-progress"]) == 0
+    assert "0 batches run, 3 resumed" in capsys.readouterr().out
+
+
+def test_command_names_a_runner_by_module_and_attribute(tmp_path, capsys):
+    out = tmp_path / "out.nc"
+    assert _command(["run", str(write_spec(tmp_path)), "-o", str(out), "--no-progress",
+                     "--runner", "test_ensembles_run:OscillatorRunner"]) == 0
+    assert archive.read_netcdf(out).sizes["case"] == 12
+
+
+def test_command_errors_name_what_is_wrong(tmp_path, monkeypatch, capsys):
+    from tiltti.ensembles import command
+
+    spec = write_spec(tmp_path)
+    assert _command(["run", str(spec), "-o", str(tmp_path / "o.nc")]) == 2
+    assert "no batch runner for model 'oscillator'; registered models: " in capsys.readouterr().err
+    monkeypatch.setitem(command.RUNNER_FACTORIES, "oscillator", OscillatorRunner)
+    bad = write_spec(tmp_path, SPEC.replace("values = [0, 150, 300]", "values = [0, 500]"), "bad.toml")
+    assert _command(["run", str(bad), "-o", str(tmp_path / "o.nc")]) == 2
+    error = capsys.readouterr().err
+    assert f"{bad}: axis 'flight.airspeed_kt': value 500 is not allowed" in error
+    assert "Flight.airspeed_kt = 500.0; allowed: [0, 400]" in error
+    assert _command(["run", str(spec), "--runner", "nowhere:Runner"]) == 2
+    assert "runner 'nowhere:Runner' cannot be imported" in capsys.readouterr().err
+    monkeypatch.setattr(command, "DEFAULT_SPEC", tmp_path / "absent" / "default.toml")
+    assert _command(["run"]) == 2
+    assert "no built-in default spec is installed" in capsys.readouterr().err
