@@ -518,3 +518,27 @@ def test_command_errors_name_what_is_wrong(tmp_path, monkeypatch, capsys):
     monkeypatch.setattr(command, "DEFAULT_SPEC", tmp_path / "absent" / "default.toml")
     assert _command(["run"]) == 2
     assert "no built-in default spec is installed" in capsys.readouterr().err
+
+
+_WITHOUT_DASK = """
+import sys
+sys.modules["dask"] = sys.modules["distributed"] = None  # as if not installed
+sys.path.insert(0, {tests!r})
+from test_ensembles_run import _command
+code = _command(["run", {spec!r}, "-o", {out!r}, "--no-progress",
+                 "--runner", "test_ensembles_run:OscillatorRunner"])
+assert code == 0, code
+code = _command(["run", {spec!r}, "-o", {out!r}, "--workers", "2",
+                 "--runner", "test_ensembles_run:OscillatorRunner"])
+assert code == 2, code
+"""
+
+
+def test_in_process_run_needs_no_dask(tmp_path):
+    script = _WITHOUT_DASK.format(tests=str(TESTS), spec=str(write_spec(tmp_path)),
+                                  out=str(tmp_path / "out.nc"))
+    done = subprocess.run([sys.executable, "-c", script], capture_output=True, text=True,
+                          timeout=120)
+    assert done.returncode == 0, done.stderr
+    assert "12 cases (6 ok, 6 diverged, 0 failed)" in done.stdout
+    assert "--workers/--scheduler need Dask: pip install 'tiltti[dask]'" in done.stderr
