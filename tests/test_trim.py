@@ -145,3 +145,20 @@ def test_bad_rotor_speed_is_refused():
     description, _ = _mtr()
     with pytest.raises(ValueError, match="rotor_speed"):
         trim.freewheel_trim(description, shipped_airfoil("naca0012"), 50.0, rotor_speed=0.0)
+
+
+def test_trim_command_prints_and_plots(tmp_path, capsys):
+    from tiltti.cli import main
+
+    plot = tmp_path / "collective.png"
+    code = main(["trim", str(aero.MODELS_DIR / "mtr_rotor_aero.toml"), "--airspeed", "0:40:20kt",
+                 "--plot", str(plot), "--backend", "numpy"])
+    out = capsys.readouterr().out
+    assert code == 0 and plot.stat().st_size > 1000
+    rows = [line.split() for line in out.splitlines() if line.strip()[:1].isdigit()]
+    assert [row[0] for row in rows] == ["0.0", "20.0", "40.0"]
+    assert rows[0][1:] == ["none", "none"]  # no freewheeling state in hover
+    reference = trim.freewheel_trim(_mtr()[0], shipped_airfoil("naca0012"), np.array([40.0 * KT]))
+    assert float(rows[2][1]) == pytest.approx(np.degrees(reference.collective[0]), abs=1e-3)
+    with pytest.raises(SystemExit, match="allowed"):
+        main(["trim", str(aero.MODELS_DIR / "mtr_rotor_aero.toml"), "--airspeed", "0:40kt"])

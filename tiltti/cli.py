@@ -14,6 +14,7 @@ import sys
 # subcommand name -> module that defines it
 COMMAND_MODULES: dict[str, str] = {
     "bench": "tiltti.bench",
+    "trim": "tiltti.trim_command",
 }
 
 

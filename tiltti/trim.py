@@ -126,6 +126,10 @@ def freewheel_trim(
     """
     if backend == "taichi":
         backend = aero.taichi_section_backend
+    elif backend == "numpy":
+        backend = None
+    elif backend is not None and not callable(backend):
+        raise ValueError(f"freewheel trim: backend = {backend!r}; allowed: None, 'numpy', 'taichi' or a callable")
     stations = aero.blade_stations(description) if stations is None else stations
     omega0 = description.rotor_speed if rotor_speed is None else rotor_speed
     airspeed, omega, shaft = np.broadcast_arrays(
