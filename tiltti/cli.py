@@ -14,6 +14,8 @@ import sys
 # subcommand name -> module that defines it
 COMMAND_MODULES: dict[str, str] = {
     "bench": "tiltti.bench",
+    "modes": "tiltti.modes_command",
+    "validate": "tiltti.validation.command",
     "trim": "tiltti.trim_command",
 }
 

@@ -113,6 +113,30 @@ def _state_space_modes(mass, stiffness, velocity_matrix, count):
     return magnitude / (2.0 * np.pi), -eigenvalues.real / magnitude, shapes
 
 
+def structural_modes(model, count: int | None = None, with_damping: bool = True) -> ModalResult:
+    """Modes of a :class:`tiltti.structure.StructuralModel` (gyroscopic terms, and its damping if asked)."""
+    return modal_analysis(
+        model.mass, model.stiffness, model.dof_kind, gyroscopic=model.gyroscopic,
+        damping=model.damping if with_damping else None, count=count,
+    )
+
+
+def blade_fan(config, rotor_speeds_rpm, count: int) -> tuple[np.ndarray, np.ndarray]:
+    """Rotating-frame frequencies (Hz) and labels of the blade of ``config`` at each rotor speed.
+
+    Returns arrays of shape (speed, mode): the ``count`` lowest modes of
+    :func:`tiltti.structure.blade_model` linearised about its steady state at each speed.
+    """
+    from tiltti.structure import blade_model
+
+    frequencies, labels = [], []
+    for rpm in rotor_speeds_rpm:
+        result = structural_modes(blade_model(config, rotor_speed_rpm=float(rpm)), count)
+        frequencies.append(result.frequency_hz)
+        labels.append(result.labels)
+    return np.array(frequencies), np.array(labels)
+
+
 def strain_energy_fractions(stiffness: np.ndarray, shapes: np.ndarray, dof_kind) -> np.ndarray:
     """Fractions phi^H K_kk phi / sum_k(...) per kind of :data:`MODE_KINDS`, shape (mode, kind).
 
@@ -162,7 +186,8 @@ def modes_dataset(result: ModalResult, dof_kind, dof_station_m, attrs: dict | No
     )
 
 
-def plot_fan(rotor_speed_rpm, frequency_hz, labels, path: str | Path, harmonics: int = 6, title: str = "") -> Path:
+def plot_fan(rotor_speed_rpm, frequency_hz, labels, path: str | Path, harmonics: int = 6, title: str = "",
+             operating_rpm: float | None = None) -> Path:
     """Fan plot: rotating-frame frequencies (Hz) against rotor speed, with the n/rev lines.
 
     Parameters
@@ -173,6 +198,8 @@ def plot_fan(rotor_speed_rpm, frequency_hz, labels, path: str | Path, harmonics:
         (speed, mode) frequencies and their labels (colour per label).
     harmonics:
         Draw the 1/rev .. ``harmonics``/rev lines.
+    operating_rpm:
+        Marks the operating speed with a vertical line.
     """
     import matplotlib
 
@@ -184,7 +211,7 @@ def plot_fan(rotor_speed_rpm, frequency_hz, labels, path: str | Path, harmonics:
     labels = np.asarray(labels)
     colours = {"flap": "tab:blue", "lag": "tab:red", "torsion": "tab:green", "axial": "tab:purple"}
     fig, ax = plt.subplots(figsize=(7, 5))
-    top = float(np.nanmax(frequency)) * 1.05
+    top = 1.05 * min(float(np.nanmax(frequency)), (harmonics + 0.5) * rpm[-1] / 60.0)
     for n in range(1, harmonics + 1):
         ax.plot(rpm, n * rpm / 60.0, color="0.7", lw=0.8, ls="--")
         x_end = rpm[-1] if n * rpm[-1] / 60.0 <= top else top * 60.0 / n
@@ -198,6 +225,8 @@ def plot_fan(rotor_speed_rpm, frequency_hz, labels, path: str | Path, harmonics:
     for kind, colour in colours.items():
         if np.any(labels == kind):
             ax.plot([], [], "o", color=colour, label=kind)
+    if operating_rpm is not None:
+        ax.axvline(operating_rpm, color="k", lw=0.8, ls=":", label=f"{operating_rpm:g} rpm")
     ax.set_xlabel("rotor speed (rpm)")
     ax.set_ylabel("frequency, rotating frame (Hz)")
     ax.set_ylim(0, top)
