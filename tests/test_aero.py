@@ -294,3 +294,16 @@ def test_bad_rotor_description_is_refused(tmp_path):
     path.write_text((aero.MODELS_DIR / "mtr_rotor_aero.toml").read_text().replace("radius_m = 0.724", "radius_m = -1"))
     with pytest.raises(ValueError, match=r"bad.toml: rotor.radius_m = -1; allowed: \[0.001, 100.0\]"):
         aero.load_rotor_aero(path)
+
+
+def test_bench_aero_runs_small(taichi_runtime, capsys):
+    # the benchmark at a tiny size: it runs, checks parity and prints its figures (no timing asserted)
+    import argparse
+
+    from tiltti import bench_aero
+
+    parser = argparse.ArgumentParser()
+    bench_aero.add_arguments(parser)
+    assert bench_aero.run(parser.parse_args(["--cases", "8", "--repeats", "1"])) == 0
+    out = capsys.readouterr().out
+    assert "ratio numpy / Taichi" in out and "8/8 converged" in out

@@ -10,7 +10,9 @@ import argparse
 import importlib
 
 # benchmark name -> module with add_arguments(parser) and run(args)
-BENCHMARK_MODULES: dict[str, str] = {}
+BENCHMARK_MODULES: dict[str, str] = {
+    "aero": "tiltti.bench_aero",
+}
 
 
 def add_parser(subparsers) -> argparse.ArgumentParser:

@@ -1,0 +1,94 @@
+"""Blade-element loads (Taichi vs vectorised numpy) and batched freewheeling trim, timed.
+
+``tiltti bench aero``: for B cases of the MTR-class rotor (3 blades x 5 panels x Gauss points,
+NACA 0012 C81 lookups) the section loads are computed by ``kernels.aero.section_loads_kernel``
+and by the numpy reference ``tiltti.aero.section_loads`` on the same arrays in the same run
+(figures: best of the repeats, and their ratio); then the freewheeling trim of B cases (airspeeds
+20..200 kt, straight and swept-tip blades alternating, rotor speed 950..1150 rpm) is timed on both
+backends. Targets of issue 5: ratio >= 3, trim of 512 cases < 10 s.
+"""
+
+from __future__ import annotations
+
+import argparse
+import time
+
+import numpy as np
+
+
+def add_arguments(parser: argparse.ArgumentParser) -> None:
+    parser.add_argument("--cases", type=int, default=512, help="batch size B (default 512)")
+    parser.add_argument("--repeats", type=int, default=20, help="timed repeats of the loads (default 20)")
+
+
+def _best_time(function, repeats: int) -> float:
+    best = np.inf
+    for _ in range(repeats):
+        start = time.perf_counter()
+        function()
+        best = min(best, time.perf_counter() - start)
+    return best
+
+
+def run(args) -> int:
+    from tiltti import aero, trim
+    from tiltti.c81 import pack_airfoil, shipped_airfoil
+    from tiltti.runtime import ensure_taichi
+
+    if args.cases < 1 or args.repeats < 1:
+        raise SystemExit(f"tiltti bench aero: --cases {args.cases}, --repeats {args.repeats}; allowed: >= 1 each")
+    settings = ensure_taichi()
+    description, planforms = aero.load_rotor_aero(aero.MODELS_DIR / "mtr_rotor_aero.toml")
+    airfoil = shipped_airfoil(description.airfoil)
+    packed = pack_airfoil(airfoil)
+    stations = aero.blade_stations(description)
+    rng = np.random.default_rng(0)
+    n = args.cases
+    airspeed = rng.uniform(20.0, 200.0, n) * trim.KNOT
+    collective = np.arctan2(airspeed, 0.75 * description.rotor_speed * description.radius) + rng.normal(0, 0.05, n)
+    kinematics = aero.rigid_rotor_kinematics(description, stations, description.rotor_speed, airspeed,
+                                             rng.uniform(0.0, 0.1, n), 0.0, collective,
+                                             rng.normal(0, 0.02, n), rng.normal(0, 0.02, n))
+    shape = kinematics.angular_velocity_x.shape
+    inputs = (kinematics.air_velocity, kinematics.section_velocity, kinematics.orientation,
+              kinematics.angular_velocity_x, np.broadcast_to(stations.chord, shape),
+              np.broadcast_to(description.ac_offset, shape), description.density,
+              description.speed_of_sound, kinematics.lift_factor)
+    points = int(np.prod(shape))
+    print(f"tiltti bench aero: {n} cases x {description.blades} blades x {len(description.panel_edges) - 1} panels "
+          f"x {description.gauss_points} Gauss points = {points} section lookups; Taichi threads {settings.threads}")
+
+    reference = aero.section_loads(airfoil, *inputs)
+    force, _, _ = aero.section_loads_taichi(packed, *inputs)  # compile / warm the cache
+    error = np.abs(force - reference.force).max() / np.abs(reference.force).max()
+    time_numpy = _best_time(lambda: aero.section_loads(airfoil, *inputs), args.repeats)
+    time_taichi = _best_time(lambda: aero.section_loads_taichi(packed, *inputs), args.repeats)
+    print(f"  section loads, numpy (vectorised): {time_numpy * 1e3:9.3f} ms")
+    print(f"  section loads, Taichi kernel:      {time_taichi * 1e3:9.3f} ms")
+    print(f"  ratio numpy / Taichi:              {time_numpy / time_taichi:9.2f} x   (target >= 3; "
+          f"max relative difference {error:.1e})")
+
+    sweeps = np.array(list(planforms.values()))
+    trim_speeds = np.linspace(20.0, 200.0, n) * trim.KNOT
+    rotor_speed = np.linspace(950.0, 1150.0, n)[rng.permutation(n)] * np.pi / 30.0
+    planform_of_case = np.arange(n) % sweeps.size
+
+    def trim_all(backend):
+        results = []
+        for k, sweep in enumerate(sweeps):
+            chosen = planform_of_case == k
+            results.append(trim.freewheel_trim(description.with_planform(sweep), airfoil, trim_speeds[chosen],
+                                               rotor_speed=rotor_speed[chosen], backend=backend))
+        return results
+
+    timings = {}
+    for backend in ("taichi", "numpy"):
+        start = time.perf_counter()
+        results = trim_all(backend)
+        timings[backend] = time.perf_counter() - start
+        converged = sum(int(r.converged.sum()) for r in results)
+        iterations = max(r.iterations for r in results)
+        print(f"  freewheeling trim of {n} cases ({backend:6s}): {timings[backend]:7.3f} s, "
+              f"{converged}/{n} converged, <= {iterations} Newton iterations   (target < 10 s)")
+    print(f"  trim ratio numpy / Taichi: {timings['numpy'] / timings['taichi']:.2f} x")
+    return 0
