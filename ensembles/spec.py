@@ -125,35 +125,72 @@ def get_path(configuration: Any, path: str) -> Any:
     return node
 
 
-def replace_path(configuration: Any, path: str, value: Any) -> Any:
-    """A copy of the tree with the leaf at dotted ``path`` set to ``value``.
+@dataclass(frozen=True)
+class _NewValue:
+    """A leaf of an update tree (so that a value may itself be a mapping)."""
 
-    Every dataclass on the way is rebuilt with ``dataclasses.replace`` (tuples by slicing), so a
-    class that validates in ``__post_init__`` sees the new value (and may raise ``ValueError``).
+    value: Any
+
+
+def _apply_updates(node: Any, updates: dict[str, Any]) -> Any:
+    new = {}
+    for key, update in updates.items():
+        child = _children(node)[key]
+        new[key] = update.value if isinstance(update, _NewValue) else _apply_updates(child, update)
+    if isinstance(node, tuple):
+        return tuple(new.get(str(i), item) for i, item in enumerate(node))
+    return dataclasses.replace(node, **new)
+
+
+def replace_paths(configuration: Any, values: Sequence[tuple[str, Any]]) -> Any:
+    """A copy of the tree with each leaf at dotted ``path`` set to its ``value``, all at once.
+
+    Each dataclass on the way is rebuilt once with ``dataclasses.replace`` (tuples by slicing),
+    after its changed children, so a class that validates in ``__post_init__`` sees all the new
+    values together (and may raise ``ValueError``).
     """
-    get_path(configuration, path)
-    head, _, rest = path.partition(".")
-    child = getattr(configuration, head) if not head.isdigit() else configuration[int(head)]
-    new_child = replace_path(child, rest, value) if rest else value
-    if head.isdigit():
-        i = int(head)
-        return configuration[:i] + (new_child,) + configuration[i + 1:]
-    return dataclasses.replace(configuration, **{head: new_child})
+    tree: dict[str, Any] = {}
+    for path, value in values:
+        get_path(configuration, path)
+        *parents, leaf = path.split(".")
+        node = tree
+        for part in parents:
+            node = node.setdefault(part, {})
+        node[leaf] = _NewValue(value)
+    return _apply_updates(configuration, tree)
 
 
-def validated_replace(configuration: Any, path: str, value: Any) -> Any:
-    """:func:`replace_path`, or ``tiltti.config.replaced`` for a ``tiltti.config.Configuration``.
+def replace_path(configuration: Any, path: str, value: Any) -> Any:
+    """A copy of the tree with the leaf at dotted ``path`` set to ``value`` (see
+    :func:`replace_paths`)."""
+    return replace_paths(configuration, [(path, value)])
 
-    The core configuration checks its values in ``configuration_from_dict`` rather than in
-    ``__post_init__``; ``replaced`` re-validates through it and raises ``ConfigError`` (a
-    ``ValueError``) naming the field, the value and the allowed range.
+
+def _lists(value: Any) -> Any:
+    return [_lists(v) for v in value] if isinstance(value, (tuple, list)) else value
+
+
+def validated_replace(configuration: Any, values: Sequence[tuple[str, Any]]) -> Any:
+    """:func:`replace_paths`, re-validated by ``tiltti.config`` for its ``Configuration``.
+
+    The core configuration checks its values (and their combinations, such as a hub radius below
+    the rotor radius) in ``configuration_from_dict`` rather than in ``__post_init__``: the new
+    values are set in its plain-data form and the whole configuration is rebuilt through it, which
+    raises ``ConfigError`` (a ``ValueError``) naming the field, the value and the allowed range.
     """
     from tiltti import config as core_config
 
-    if isinstance(configuration, core_config.Configuration):
+    if not isinstance(configuration, core_config.Configuration):
+        return replace_paths(configuration, values)
+    data = core_config.configuration_to_dict(configuration)
+    for path, value in values:
         get_path(configuration, path)
-        return core_config.replaced(configuration, path, value)
-    return replace_path(configuration, path, value)
+        *parents, leaf = [int(p) if p.isdigit() else p for p in path.split(".")]
+        node = data
+        for part in parents:
+            node = node[part]
+        node[leaf] = _lists(value)
+    return core_config.configuration_from_dict(data, source=configuration.source)
 
 
 def coerce_value(current: Any, value: Any) -> Any:
@@ -188,8 +225,15 @@ def coerce_value(current: Any, value: Any) -> Any:
     raise TypeError(f"expected {type(current).__name__}, got {type(value).__name__}")
 
 
+def with_values(configuration: Any, values: Sequence[tuple[str, Any]]) -> Any:
+    """:func:`validated_replace` with each value first converted to its field's type
+    (:func:`coerce_value`); raises ``SpecError``, ``TypeError`` or ``ValueError``."""
+    coerced = [(path, coerce_value(get_path(configuration, path), value)) for path, value in values]
+    return validated_replace(configuration, coerced)
+
+
 def with_value(configuration: Any, path: str, value: Any, where: str) -> Any:
-    """``replace_path`` with type coercion; any rejection becomes a ``SpecError`` naming ``where``.
+    """:func:`with_values` for one value; any rejection is a ``SpecError`` naming ``where``.
 
     Parameters
     ----------
@@ -197,11 +241,11 @@ def with_value(configuration: Any, path: str, value: Any, where: str) -> Any:
         What to blame, for example ``"spec.toml: axis 'wing.stiffness_scale.flap'"``.
     """
     try:
-        current = get_path(configuration, path)
+        get_path(configuration, path)
     except SpecError as exc:
         raise SpecError(f"{where}: {exc}") from None
     try:
-        return validated_replace(configuration, path, coerce_value(current, value))
+        return with_values(configuration, [(path, value)])
     except (TypeError, ValueError) as exc:
         raise SpecError(f"{where}: value {value!r} is not allowed: {exc}") from exc
 
@@ -596,14 +640,24 @@ def sampled_values(sampling: LatinHypercube) -> list[tuple[float, ...]]:
     return [tuple(float(column[i]) for column in columns) for i in range(sampling.samples)]
 
 
-def _check_each_value(spec: EnsembleSpec, base: Any) -> None:
-    """Apply every axis value to the base alone, so an error names the one axis responsible."""
-    for axis in spec.axes:
-        for value in axis.values:
-            with_value(base, axis.path, value, f"{spec.source}: axis {axis.path!r}")
+def _check_sampling_bounds(spec: EnsembleSpec, base: Any) -> None:
+    """Each sampled axis's bounds must be allowed values (the samples lie between them)."""
     for axis in spec.sampling.axes if spec.sampling else ():
         for value in (axis.low, axis.high):
             with_value(base, axis.path, value, f"{spec.source}: sampling axis {axis.path!r}")
+
+
+def _case_configuration(spec: EnsembleSpec, base: Any, index: int,
+                        values: tuple[tuple[str, Any], ...]) -> Any:
+    """The configuration of one case; on failure, blame the one axis whose value alone is
+    rejected, else the combination."""
+    try:
+        return with_values(base, values)
+    except (TypeError, ValueError) as exc:
+        for path, value in values:
+            with_value(base, path, value, f"{spec.source}: axis {path!r}")
+        raise SpecError(f"{spec.source}: case {index} {dict(values)}: this combination of "
+                        f"values is not allowed: {exc}") from exc
 
 
 def expand_cases(spec: EnsembleSpec, base: Any) -> tuple[Case, ...]:
@@ -616,7 +670,7 @@ def expand_cases(spec: EnsembleSpec, base: Any) -> tuple[Case, ...]:
         the configuration rejects (naming the axis and the value), or a combination of values
         that the configuration rejects (naming the case and its values).
     """
-    _check_each_value(spec, base)
+    _check_sampling_bounds(spec, base)
     # each choice is ((path, value), ...) for one group; the sampling group comes first
     choices: list[list[tuple[tuple[str, Any], ...]]] = []
     if spec.sampling:
@@ -631,10 +685,7 @@ def expand_cases(spec: EnsembleSpec, base: Any) -> tuple[Case, ...]:
     for index, combination in enumerate(itertools.product(*choices)):
         values = tuple(sorted((pair for group in combination for pair in group),
                               key=lambda pair: order[pair[0]]))
-        configuration = base
-        for path, value in values:
-            configuration = with_value(configuration, path, value,
-                                       f"{spec.source}: case {index} {dict(values)}")
+        configuration = _case_configuration(spec, base, index, values)
         values = tuple((path, get_path(configuration, path)) for path, _ in values)  # as stored
         sample = index // grid_size if spec.sampling else None
         cases.append(Case(index=index, values=values, sample=sample, configuration=configuration))

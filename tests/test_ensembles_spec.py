@@ -273,3 +273,51 @@ def test_core_configuration_is_validated_by_tiltti_config():
     with pytest.raises(SpecError, match=r"nearest valid paths: wing\.sweep_deg"):
         cases_of('[[axis]]\npath = "wing.sweep"\nvalues = [1.0]\n', base)
     assert math.isclose(get_path(base, "wing.sections.chord")[0], 0.4)
+
+
+@dataclasses.dataclass(frozen=True)
+class Band:
+    low: float = 0.0
+    high: float = 1.0
+
+    def __post_init__(self):
+        if not self.low < self.high:
+            raise ValueError(f"Band.low = {self.low!r} must be below Band.high = {self.high!r}")
+
+
+@dataclasses.dataclass(frozen=True)
+class Banded:
+    band: Band = Band()
+    bands: tuple[Band, ...] = (Band(), Band(2.0, 3.0))
+
+
+def test_a_case_sets_all_its_values_at_once():
+    # low = 5 with the default high = 1 is invalid on its own; together with high = 10 it is not
+    body = ('[[axis]]\npath = "band.low"\nvalues = [0.5, 5.0]\ngroup = "g"\n'
+            '[[axis]]\npath = "band.high"\nvalues = [2.0, 10.0]\ngroup = "g"\n'
+            '[[axis]]\npath = "bands.1.high"\nvalues = [4.0]\n')
+    cases = cases_of(body, Banded())
+    assert [c.configuration.band for c in cases] == [Band(0.5, 2.0), Band(5.0, 10.0)]
+    assert cases[1].configuration.bands == (Band(), Band(2.0, 4.0))
+    # each value allowed alone on this base (high 6, low 0), but not the pair low 5 > high 4
+    pair = ('[[axis]]\npath = "band.low"\nvalues = [0.5, 5.0]\ngroup = "g"\n'
+            '[[axis]]\npath = "band.high"\nvalues = [2.0, 4.0]\ngroup = "g"\n')
+    with pytest.raises(SpecError, match=r"s\.toml: case 1 \{'band\.low': 5\.0, 'band\.high': "
+                                        r"4\.0\}: this combination of values is not allowed: "
+                                        r"Band\.low = 5\.0 must be below Band\.high = 4\.0"):
+        cases_of(pair, Banded(band=Band(0.0, 6.0)))
+
+
+def test_core_configuration_takes_combined_values():
+    from tiltti.config import configuration_from_dict
+
+    base = configuration_from_dict(TILTTI_WING, source="wing.toml")
+    body = ('[[axis]]\npath = "wing.semispan_m"\nvalues = [1.0, 2.0]\ngroup = "span"\n'
+            '[[axis]]\npath = "wing.sections.station_m"\nvalues = [[0.0, 1.0], [0.0, 2.0]]\n'
+            'group = "span"\n')
+    cases = cases_of(body, base)
+    assert [c.configuration.wing.semispan_m for c in cases] == [1.0, 2.0]
+    assert cases[1].value("wing.sections.station_m") == (0.0, 2.0)
+    with pytest.raises(SpecError, match=r"axis 'wing\.semispan_m': value 2\.0 is not allowed: "
+                                        r".*last station 2 m"):
+        cases_of('[[axis]]\npath = "wing.semispan_m"\nvalues = [1.0, 2.0]\n', base)
