@@ -169,7 +169,16 @@ def write_netcdf(ds: xr.Dataset, path: str | Path) -> Path:
 
 
 def append_group(ds: xr.Dataset, path: str | Path, group: str) -> None:
-    """Add ``ds`` (for example the damping results) as netCDF group ``group`` of an archive."""
+    """Add ``ds`` (for example the damping results) as netCDF group ``group`` of an archive.
+
+    A group is written once: netCDF cannot delete one, and writing over it would leave the
+    variables the new Dataset lacks in place, so an existing group is an ``ArchiveError``.
+    """
+    import netCDF4
+
+    with netCDF4.Dataset(path, mode="r") as nc:
+        if group in nc.groups:
+            raise ArchiveError(f"{path}: group {group!r} exists already; groups are written once")
     encoded = encode(ds)
     encoded.to_netcdf(path, mode="a", group=group, format="NETCDF4", engine="netcdf4",
                       encoding=netcdf_encoding(encoded))

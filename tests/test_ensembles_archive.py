@@ -123,6 +123,8 @@ def test_damping_results_go_into_their_own_group(archive_file, tmp_path):
     xr.testing.assert_identical(archive.read_netcdf(path), root)  # the root is untouched
     with netCDF4.Dataset(path) as nc:
         assert list(nc.groups) == ["damping"]
+    with pytest.raises(archive.ArchiveError, match="group 'damping' exists already"):
+        archive.append_group(damping, path, "damping")
 
 
 def test_git_revision_is_unknown_without_git(monkeypatch):

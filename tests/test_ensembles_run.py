@@ -409,6 +409,26 @@ def test_a_changed_spec_reruns_its_batches(tmp_path):
     assert repaired.batches_run == (0,)
 
 
+def test_a_crashing_runner_keeps_the_finished_batches(tmp_path):
+    class CrashesOnCase7(OscillatorRunner):
+        def run_batch(self, configurations, settings):
+            if any(c.flight.airspeed_kt == 150 and c.rotor.drive == "powered" and
+                   c.wing.damping_ratio < 0 for c in configurations):
+                raise RuntimeError("runner bug")
+            return super().run_batch(configurations, settings)
+
+    from tiltti.ensembles.spec import load_spec
+
+    spec = load_spec(write_spec(tmp_path))
+    with pytest.raises(RuntimeError, match="runner bug"):
+        run_ensemble(spec, CrashesOnCase7(), tmp_path / "out.nc", batch_size=2, progress=False)
+    assert sorted(p.name for p in (tmp_path / "out.nc.batches").glob("*.nc")) == [
+        "batch-000000-000002.nc", "batch-000002-000004.nc", "batch-000004-000006.nc"]
+    resumed = run_ensemble(spec, OscillatorRunner(), tmp_path / "out.nc", batch_size=2,
+                           progress=False)
+    assert resumed.batches_skipped == (0, 1, 2) and resumed.batches_run == (3, 4, 5)
+
+
 class _FakeClock:
     def __init__(self):
         self.now = 0.0
@@ -451,6 +471,19 @@ def test_progress_bar_reports_cases_rate_and_time_left():
     assert log.text.count("\n") == 2  # the final state once
     assert log.text.splitlines()[-1].startswith("ensemble [########################] 40/40 cases")
     assert log.text.splitlines()[-1].endswith("0:00:00 left")
+
+
+def test_progress_bar_redraws_in_place_on_a_terminal():
+    clock, log = _FakeClock(), _Log()
+    log.isatty = lambda: True
+    bar = ProgressBar(4, log, clock=clock, delay_s=0.0)
+    clock.now = 1.0
+    bar.advance(1)
+    clock.now = 2.0
+    bar.advance(3)
+    bar.close()
+    assert log.text.startswith("\rensemble [######..................] 1/4 cases  1.00 cases/s")
+    assert log.text.count("\r") == 2 and log.text.endswith("0:00:00 left\n")
 
 
 def test_run_settings_reach_the_runner(tmp_path):
