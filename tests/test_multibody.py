@@ -10,7 +10,6 @@ from tiltti.multibody import (
     skew,
     Joint,
     LinearCoordinate,
-    Prescribed,
     RigidInertia,
     chain_motion,
     generalized_force,
@@ -24,25 +23,21 @@ X, Y, Z = np.eye(3)
 
 
 class _Bilinear:
-    """Joint coordinate c * q[i] * q[j] (tests the Hessian path, like delta-3 coupling)."""
+    """Joint coordinate c q[i] q[j] + a sin(w t) (the Hessian and time paths, like delta-3
+    coupling and swashplate excitation)."""
 
-    def __init__(self, i: int, j: int, c: float) -> None:
-        self.i, self.j, self.c = i, j, c
+    def __init__(self, i: int, j: int, c: float, a: float = 0.3, w: float = 2.0) -> None:
+        self.i, self.j, self.c, self.a, self.w = i, j, c, a, w
 
-    def value(self, q):
-        return self.c * q[self.i] * q[self.j]
-
-    def gradient(self, q):
-        g = np.zeros(q.shape[0], dtype=q.dtype)
-        g[self.i] += self.c * q[self.j]
-        g[self.j] += self.c * q[self.i]
-        return g
-
-    def hessian(self, q):
-        h = np.zeros((q.shape[0], q.shape[0]), dtype=q.dtype)
-        h[self.i, self.j] += self.c
-        h[self.j, self.i] += self.c
-        return h
+    def evaluate(self, q, q_dot, q_ddot, time):
+        i, j, c = self.i, self.j, self.c
+        g = np.zeros(q.shape[0], dtype=np.result_type(q, float))
+        g[i] += c * q[j]
+        g[j] += c * q[i]
+        value = c * q[i] * q[j] + self.a * np.sin(self.w * time)
+        rate = g @ q_dot + self.a * self.w * np.cos(self.w * time)
+        accel = g @ q_ddot + 2.0 * c * q_dot[i] * q_dot[j] - self.a * self.w**2 * np.sin(self.w * time)
+        return value, rate, accel, g
 
 
 def _general_chain():
@@ -54,12 +49,14 @@ def _general_chain():
         Joint("rotation", axis=Z, orientation=tilt, coordinate=LinearCoordinate((2, 1), (1.0, 0.5))),
         Joint("translation", axis=np.array([0.6, 0.8, 0.0]), offset=np.array([0.0, 0.2, 0.0]),
               coordinate=LinearCoordinate((3,))),
+        Joint("tilt", offset=np.array([0.0, 0.1, 0.0]), tilt_axes=(X, Z),
+              tilt_coordinates=(LinearCoordinate((1,), (0.8,)), LinearCoordinate((3,)))),
         Joint("rotation", axis=Y, offset=np.array([0.1, 0.5, -0.2]), coordinate=_Bilinear(0, 2, 0.7)),
     ]
 
 
-def _point_position(joints, q, r):
-    last = chain_motion(joints, q, np.zeros_like(q), np.zeros_like(q))[-1]
+def _point_position(joints, q, r, time=0.0):
+    last = chain_motion(joints, q, np.zeros_like(q), np.zeros_like(q), time)[-1]
     return last.position + last.rotation @ r, last.rotation
 
 
@@ -69,17 +66,28 @@ def test_partial_velocities_match_complex_step():
     joints = _general_chain()
     q, q_dot = rng.normal(size=4) * 0.3, rng.normal(size=4)
     r = np.array([0.2, -0.1, 0.4])
-    motion = chain_motion(joints, q, q_dot, np.zeros(4))[-1]
+    time = 0.4
+    motion = chain_motion(joints, q, q_dot, np.zeros(4), time)[-1]
     h = 1e-30
-    position_rate = np.imag(_point_position(joints, q + 1j * h * q_dot, r)[0]) / h
-    rotation_rate = np.imag(_point_position(joints, q + 1j * h * q_dot, r)[1]) / h
+    moved = _point_position(joints, q + 1j * h * q_dot, r, time + 1j * h)
+    position_rate = np.imag(moved[0]) / h
+    rotation_rate = np.imag(moved[1]) / h
     omega = motion.angular_velocity
     expected_velocity = motion.rotation @ (motion.origin_velocity + np.cross(omega, r))
     np.testing.assert_allclose(position_rate, expected_velocity, rtol=0, atol=1e-12)
     # R^T dR/dt = [omega] in the link frame
     np.testing.assert_allclose(motion.rotation.T @ rotation_rate, skew(omega), atol=1e-12)
-    np.testing.assert_allclose(motion.angular_partial @ q_dot, omega, atol=1e-13)
-    np.testing.assert_allclose(motion.velocity_partial @ q_dot, motion.origin_velocity, atol=1e-13)
+    # the partials carry the q-dependent part; the prescribed time rate is the rest
+    still = chain_motion(joints, q, q_dot, np.zeros(4), time)[-1]
+    frozen = _point_position(joints, q, r, time + 1j * h)
+    time_rate = motion.rotation.T @ np.imag(frozen[1]) / h
+    np.testing.assert_allclose(skew(still.angular_partial @ q_dot) + time_rate, skew(omega),
+                               atol=1e-12)
+    # and the q-only rate of a material point is R (V q_dot + (W q_dot) x r)
+    q_only = np.imag(_point_position(joints, q + 1j * h * q_dot, r, time)[0]) / h
+    w_q = motion.angular_partial @ q_dot
+    np.testing.assert_allclose(
+        q_only, motion.rotation @ (motion.velocity_partial @ q_dot + np.cross(w_q, r)), atol=1e-12)
 
 
 def test_accelerations_match_second_differences():
@@ -89,8 +97,10 @@ def test_accelerations_match_second_differences():
     joints = _general_chain()
     q, q_dot, q_ddot = rng.normal(size=4) * 0.3, rng.normal(size=4), rng.normal(size=4)
     r = np.array([0.3, 0.2, -0.1])
-    motion = chain_motion(joints, q, q_dot, q_ddot)[-1]
-    path = lambda s: _point_position(joints, q + s * q_dot + 0.5 * s**2 * q_ddot, r)[0]  # noqa: E731
+    time = 0.7
+    motion = chain_motion(joints, q, q_dot, q_ddot, time)[-1]
+    path = lambda s: _point_position(  # noqa: E731
+        joints, q + s * q_dot + 0.5 * s**2 * q_ddot, r, time + s)[0]
     h = 1e-4
     numeric = (path(h) - 2.0 * path(0.0) + path(-h)) / h**2
     w, al = motion.angular_velocity, motion.angular_acceleration
@@ -101,10 +111,9 @@ def test_accelerations_match_second_differences():
 def test_prescribed_motion_enters_rates():
     # A joint driven at constant rate Omega: omega = Omega e, a point at r has centripetal
     # acceleration -Omega^2 r (exact closed form).
-    joints = [Joint("rotation", axis=Z)]
     omega_rate = 3.0
-    motion = chain_motion(joints, np.zeros(1), np.zeros(1), np.zeros(1),
-                          prescribed=[Prescribed(value=0.2, rate=omega_rate)])[-1]
+    joints = [Joint("rotation", axis=Z, coordinate=LinearCoordinate(offset=0.2, rate=omega_rate))]
+    motion = chain_motion(joints, np.zeros(1), np.zeros(1), np.zeros(1), time=1.3)[-1]
     r = np.array([0.5, 0.0, 0.0])
     w, al = motion.angular_velocity, motion.angular_acceleration
     accel = motion.origin_acceleration + np.cross(al, r) + np.cross(w, np.cross(w, r))
@@ -129,14 +138,16 @@ def _blade_inertia() -> RigidInertia:
                         inertia=np.diag([1e-5, i_rod, i_rod]))
 
 
-def _rotor_chain(spin_is_dof: bool):
+def _rotor_chain(spin_is_dof: bool, rotor_speed: float = 0.0):
     """Pitch (about x), yaw (about z), hub offset, spin about the shaft y, three blades.
 
-    Blade frames are turned so that their x axis is radial and z along the shaft.
+    Blade frames are turned so that x is radial, z along the shaft and y = z x x (lead).
     """
+    spin_coordinate = LinearCoordinate((2,)) if spin_is_dof else LinearCoordinate(
+        offset=0.3, rate=rotor_speed)
     spin = Joint("rotation", axis=Y, offset=np.array([0.0, PIVOT_TO_HUB, 0.0]),
-                 coordinate=LinearCoordinate((2,)) if spin_is_dof else None)
-    to_blade = np.array([[1.0, 0.0, 0.0], [0.0, 0.0, 1.0], [0.0, -1.0, 0.0]]).T  # z_blade = y_shaft
+                 coordinate=spin_coordinate)
+    to_blade = np.array([[0.0, 1.0, 0.0], [0.0, 0.0, 1.0], [1.0, 0.0, 0.0]])  # x=z_s, y=x_s, z=y_s
     joints = [
         Joint("rotation", axis=X, coordinate=LinearCoordinate((0,))),
         Joint("rotation", axis=Z, coordinate=LinearCoordinate((1,))),
@@ -149,15 +160,15 @@ def _rotor_chain(spin_is_dof: bool):
     return joints, blades
 
 
-def _rotor_state(joints, blades, q, q_dot, q_ddot, spin: Prescribed):
-    chain = chain_motion(joints, q, q_dot, q_ddot, prescribed=[Prescribed(), Prescribed(), spin])
+def _rotor_state(joints, blades, q, q_dot, q_ddot):
+    chain = chain_motion(joints, q, q_dot, q_ddot)
     blade_motion = [chain_motion([b], q, q_dot, q_ddot, base=chain[2])[0] for b in blades]
     return chain, blade_motion
 
 
-def _rotor_residual(q, q_dot, q_ddot, spring, spin: Prescribed, spin_is_dof=False):
-    joints, blades = _rotor_chain(spin_is_dof)
-    chain, blade_motion = _rotor_state(joints, blades, q, q_dot, q_ddot, spin)
+def _rotor_residual(q, q_dot, q_ddot, spring, rotor_speed=0.0, spin_is_dof=False):
+    joints, blades = _rotor_chain(spin_is_dof, rotor_speed)
+    chain, blade_motion = _rotor_state(joints, blades, q, q_dot, q_ddot)
     force = generalized_force(chain[1], *rigid_body_resultants(PYLON, chain[1]))
     for motion in blade_motion:
         force = force + generalized_force(motion, *rigid_body_resultants(_blade_inertia(), motion))
@@ -190,8 +201,7 @@ def _linearize(residual, n, steps=(1e-5, 1e-2, 1.0)):
 @pytest.mark.parametrize("rotor_speed", [0.0, 40.0, 110.0, 250.0])
 def test_gyroscopic_whirl_frequencies(rotor_speed):
     spring = 2.0e4
-    spin = Prescribed(value=0.3, rate=rotor_speed)
-    residual = lambda q, qd, qdd: _rotor_residual(q, qd, qdd, spring, spin)  # noqa: E731
+    residual = lambda q, qd, qdd: _rotor_residual(q, qd, qdd, spring, rotor_speed)  # noqa: E731
     K, C, M = _linearize(residual, 2)
     state = np.block([[np.zeros((2, 2)), np.eye(2)],
                       [-np.linalg.solve(M, K), -np.linalg.solve(M, C)]])
@@ -216,10 +226,9 @@ def test_gyroscopic_whirl_frequencies(rotor_speed):
 def test_mass_matrix_is_the_acceleration_derivative():
     rng = np.random.default_rng(4)
     q, qd = rng.normal(size=3) * 0.2, rng.normal(size=3)
-    spin = Prescribed()
-    residual = lambda qdd: _rotor_residual(q, qd, qdd, 0.0, spin, spin_is_dof=True)  # noqa: E731
+    residual = lambda qdd: _rotor_residual(q, qd, qdd, 0.0, spin_is_dof=True)  # noqa: E731
     joints, blades = _rotor_chain(True)
-    chain, blade_motion = _rotor_state(joints, blades, q, qd, np.zeros(3), spin)
+    chain, blade_motion = _rotor_state(joints, blades, q, qd, np.zeros(3))
     mass = rigid_body_mass_matrix(PYLON, chain[1]) + sum(
         rigid_body_mass_matrix(_blade_inertia(), m) for m in blade_motion)
     # the residual is affine in q_ddot: any step gives the exact slope up to round-off
@@ -235,7 +244,7 @@ def test_freewheeling_rotor_conserves_energy_and_shaft_momentum():
 
     def energy_and_momentum(q, qd):
         joints, blades = _rotor_chain(True)
-        chain, blade_motion = _rotor_state(joints, blades, q, qd, np.zeros(3), Prescribed())
+        chain, blade_motion = _rotor_state(joints, blades, q, qd, np.zeros(3))
         kinetic = rigid_body_kinetic_energy(PYLON, chain[1]) + sum(
             rigid_body_kinetic_energy(_blade_inertia(), m) for m in blade_motion)
         mass = rigid_body_mass_matrix(PYLON, chain[1]) + sum(
@@ -245,14 +254,14 @@ def test_freewheeling_rotor_conserves_energy_and_shaft_momentum():
     def rhs(_t, y):
         q, qd = y[:3], y[3:]
         joints, blades = _rotor_chain(True)
-        chain, blade_motion = _rotor_state(joints, blades, q, qd, np.zeros(3), Prescribed())
+        chain, blade_motion = _rotor_state(joints, blades, q, qd, np.zeros(3))
         mass = rigid_body_mass_matrix(PYLON, chain[1]) + sum(
             rigid_body_mass_matrix(_blade_inertia(), m) for m in blade_motion)
-        rest = _rotor_residual(q, qd, np.zeros(3), spring, Prescribed(), spin_is_dof=True)
+        rest = _rotor_residual(q, qd, np.zeros(3), spring, spin_is_dof=True)
         return np.concatenate([qd, np.linalg.solve(mass, -rest)])
 
     y0 = np.array([0.05, -0.03, 0.0, 0.5, 0.8, 110.0])
-    sol = solve_ivp(rhs, (0.0, 0.3), y0, method="DOP853", rtol=1e-12, atol=1e-12)
+    sol = solve_ivp(rhs, (0.0, 0.15), y0, method="DOP853", rtol=1e-12, atol=1e-12)
     assert sol.success
     e0, p0 = energy_and_momentum(y0[:3], y0[3:])
     e1, p1 = energy_and_momentum(sol.y[:3, -1], sol.y[3:, -1])

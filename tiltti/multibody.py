@@ -51,39 +51,44 @@ def rotation_about(axis: np.ndarray, angle: float) -> np.ndarray:
 
 
 class JointCoordinate(Protocol):
-    """The part of a joint coordinate that depends on the chain coordinates ``q``."""
+    """A joint coordinate ``s(q, t)``: its value, rate, acceleration and gradient ``ds/dq``.
 
-    def value(self, q: np.ndarray) -> float: ...
+    With ``g = ds/dq``, ``H = d2s/dq2``, ``s_t``, ``s_tq``, ``s_tt`` the time derivatives:
+    ``s_dot = g . q_dot + s_t`` and ``s_ddot = g . q_ddot + q_dot^T H q_dot + 2 s_tq . q_dot +
+    s_tt``. Implementations return ``(s, s_dot, s_ddot, g)``.
+    """
 
-    def gradient(self, q: np.ndarray) -> np.ndarray: ...
-
-    def hessian(self, q: np.ndarray) -> np.ndarray: ...
+    def evaluate(
+        self, q: np.ndarray, q_dot: np.ndarray, q_ddot: np.ndarray, time: float
+    ) -> tuple[float, float, float, np.ndarray]: ...
 
 
 @dataclass(frozen=True)
 class LinearCoordinate:
-    """Joint coordinate ``sum_j weights[j] q[indices[j]]`` (a plain DOF: one index, weight 1)."""
+    """``s = sum_j weights[j] q[indices[j]] + offset + rate * time`` (a plain DOF: one index).
 
-    indices: tuple[int, ...]
-    weights: tuple[float, ...] = (1.0,)
+    With no indices it is a prescribed uniform motion (a rotor turning at constant speed).
+    """
+
+    indices: tuple[int, ...] = ()
+    weights: tuple[float, ...] | None = None
+    offset: float = 0.0
+    rate: float = 0.0
 
     def __post_init__(self) -> None:
-        if len(self.indices) != len(self.weights):
+        weights = (1.0,) * len(self.indices) if self.weights is None else tuple(self.weights)
+        if len(self.indices) != len(weights):
             raise ValueError(
-                f"LinearCoordinate: {len(self.indices)} indices but {len(self.weights)} weights"
+                f"LinearCoordinate: {len(self.indices)} indices but {len(weights)} weights"
             )
+        object.__setattr__(self, "weights", weights)
 
-    def value(self, q: np.ndarray) -> float:
-        return sum(w * q[i] for i, w in zip(self.indices, self.weights))
-
-    def gradient(self, q: np.ndarray) -> np.ndarray:
-        g = np.zeros(q.shape[0], dtype=q.dtype)
+    def evaluate(self, q, q_dot, q_ddot, time):
+        grad = np.zeros(q.shape[0], dtype=np.result_type(q, float))
         for i, w in zip(self.indices, self.weights):
-            g[i] += w
-        return g
-
-    def hessian(self, q: np.ndarray) -> np.ndarray:
-        return np.zeros((q.shape[0], q.shape[0]), dtype=q.dtype)
+            grad[i] += w
+        return (grad @ q + self.offset + self.rate * time, grad @ q_dot + self.rate,
+                grad @ q_ddot, grad)
 
 
 @dataclass(frozen=True)
@@ -92,33 +97,42 @@ class Joint:
 
     The link frame is reached from the parent frame by the fixed ``offset`` (parent components),
     the fixed rotation ``orientation`` (columns: the link's fixed axes in parent components), then
-    the joint motion of coordinate ``s = coordinate(q) + prescribed(t)``: a rotation by ``s`` about
-    ``axis`` or a translation by ``s`` along ``axis`` (``axis`` in the components of the frame
-    after ``orientation``).
+    the joint motion: a rotation by ``s`` about ``axis`` (``"rotation"``), a translation by ``s``
+    along ``axis`` (``"translation"``; axes in the components after ``orientation``), none
+    (``"fixed"``), or a constant-velocity tilt (``"tilt"``): the rotation ``exp([beta])`` by the
+    rotation vector ``beta = s_1 e_1 + s_2 e_2`` (``e_1, e_2 = tilt_axes``), the rotation of least
+    angle that tilts the shaft ``e_1 x e_2``, as in a homokinetic joint, which passes the spin
+    about the tilted axis on unchanged.
 
     Attributes
     ----------
     kind:
-        ``"rotation"``, ``"translation"``, or ``"fixed"`` (no motion).
+        ``"rotation"``, ``"translation"``, ``"tilt"`` or ``"fixed"``.
     axis:
-        Unit vector of the joint.
+        Unit vector of a rotation or translation joint.
     offset:
         Fixed translation from the parent origin, m.
     orientation:
         Fixed rotation (3 x 3, orthonormal).
     coordinate:
-        Dependence of the joint coordinate on ``q`` (``None``: none).
+        The joint coordinate ``s(q, t)`` (rotation and translation joints).
+    tilt_axes, tilt_coordinates:
+        The two orthogonal unit tilt axes and their coordinates (tilt joints).
     """
 
-    kind: Literal["rotation", "translation", "fixed"] = "fixed"
+    kind: Literal["rotation", "translation", "fixed", "tilt"] = "fixed"
     axis: np.ndarray = field(default_factory=lambda: np.array([0.0, 0.0, 1.0]))
     offset: np.ndarray = field(default_factory=lambda: np.zeros(3))
     orientation: np.ndarray = field(default_factory=lambda: np.eye(3))
     coordinate: JointCoordinate | None = None
+    tilt_axes: tuple[np.ndarray, np.ndarray] | None = None
+    tilt_coordinates: tuple[JointCoordinate, JointCoordinate] | None = None
 
     def __post_init__(self) -> None:
-        if self.kind not in ("rotation", "translation", "fixed"):
-            raise ValueError(f"Joint.kind = {self.kind!r}: must be 'rotation', 'translation' or 'fixed'")
+        if self.kind not in ("rotation", "translation", "fixed", "tilt"):
+            raise ValueError(
+                f"Joint.kind = {self.kind!r}: must be 'rotation', 'translation', 'tilt' or 'fixed'"
+            )
         axis = np.asarray(self.axis, dtype=float)
         if axis.shape != (3,) or abs(np.linalg.norm(axis) - 1.0) > 1e-12:
             raise ValueError(f"Joint.axis = {axis.tolist()}: must be a unit 3-vector")
@@ -129,18 +143,54 @@ class Joint:
         offset = np.asarray(self.offset, dtype=float)
         if offset.shape != (3,):
             raise ValueError(f"Joint.offset: shape {offset.shape} must be (3,)")
+        if self.kind in ("rotation", "translation") and self.coordinate is None:
+            raise ValueError(f"Joint: a {self.kind} joint needs a coordinate")
+        if self.kind == "tilt":
+            if self.tilt_axes is None or self.tilt_coordinates is None:
+                raise ValueError("Joint: a tilt joint needs tilt_axes and tilt_coordinates")
+            e1, e2 = (np.asarray(a, dtype=float) for a in self.tilt_axes)
+            if abs(e1 @ e2) > 1e-12 or abs(e1 @ e1 - 1) > 1e-12 or abs(e2 @ e2 - 1) > 1e-12:
+                raise ValueError("Joint.tilt_axes: must be two orthogonal unit vectors")
+            object.__setattr__(self, "tilt_axes", (e1, e2))
         object.__setattr__(self, "axis", axis)
         object.__setattr__(self, "orientation", orientation)
         object.__setattr__(self, "offset", offset)
 
 
-@dataclass(frozen=True)
-class Prescribed:
-    """Prescribed part of one joint coordinate at the current time: value, rate, acceleration."""
+def _tilt_coefficients(angle):
+    """``c0 = sin b / b``, ``c1 = (1 - cos b)/b^2``, ``c2 = (b - sin b)/b^3`` and ``c1'/b``,
+    ``c2'/b`` (Taylor series below b = 1e-3, where the closed forms lose digits)."""
+    b2 = angle * angle
+    if abs(angle) < 1e-3:
+        c0 = 1.0 - b2 / 6.0 + b2 * b2 / 120.0
+        c1 = 0.5 - b2 / 24.0 + b2 * b2 / 720.0
+        c2 = 1.0 / 6.0 - b2 / 120.0 + b2 * b2 / 5040.0
+        d1 = -1.0 / 12.0 + b2 / 180.0 - b2 * b2 / 6720.0
+        d2 = -1.0 / 60.0 + b2 / 1260.0 - b2 * b2 / 60480.0
+    else:
+        b = angle
+        c0 = np.sin(b) / b
+        c1 = (1.0 - np.cos(b)) / b2
+        c2 = (b - np.sin(b)) / (b2 * b)
+        d1 = (b * np.sin(b) - 2.0 * (1.0 - np.cos(b))) / (b2 * b2)
+        d2 = ((1.0 - np.cos(b)) * b - 3.0 * (b - np.sin(b))) / (b2 * b2 * b)
+    return c0, c1, c2, d1, d2
 
-    value: float = 0.0
-    rate: float = 0.0
-    acceleration: float = 0.0
+
+def tilt_rotation(vector: np.ndarray, rate: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    """``exp([beta])``, the right Jacobian ``J_r`` (``omega_body = J_r beta_dot``) and ``dJ_r/dt``.
+
+    ``exp([b]) = 1 + c0 [b] + c1 [b]^2`` and ``J_r = 1 - c1 [b] + c2 [b]^2`` (Chirikjian,
+    *Stochastic Models, Information Theory, and Lie Groups*, vol. 2, 2011, sec. 10.2).
+    """
+    angle = np.sqrt(vector @ vector)
+    c0, c1, c2, d1, d2 = _tilt_coefficients(angle)
+    k, kd = skew(vector), skew(rate)
+    rotation = np.eye(3) + c0 * k + c1 * (k @ k)
+    jacobian = np.eye(3) - c1 * k + c2 * (k @ k)
+    along = vector @ rate  # b * b_dot
+    jacobian_rate = -d1 * along * k - c1 * kd + d2 * along * (k @ k) + c2 * (kd @ k + k @ kd)
+    return rotation, jacobian, jacobian_rate
 
 
 @dataclass(frozen=True)
@@ -169,12 +219,19 @@ class LinkMotion:
     velocity_partial: np.ndarray
 
 
+def rest_frame(n: int, dtype=float) -> LinkMotion:
+    """The inertial frame: at rest, identity axes, no dependence on the ``n`` coordinates."""
+    zero = np.zeros(3, dtype=dtype)
+    return LinkMotion(np.eye(3, dtype=dtype), zero, zero, zero, zero, zero,
+                      np.zeros((3, n), dtype=dtype), np.zeros((3, n), dtype=dtype))
+
+
 def chain_motion(
     joints: Sequence[Joint],
     q: np.ndarray,
     q_dot: np.ndarray,
     q_ddot: np.ndarray,
-    prescribed: Sequence[Prescribed] | None = None,
+    time: float = 0.0,
     base: LinkMotion | None = None,
 ) -> list[LinkMotion]:
     """Motion of every link of a chain by forward recursion of velocities and accelerations.
@@ -185,10 +242,10 @@ def chain_motion(
         The links in order from the base.
     q, q_dot, q_ddot:
         Chain coordinates and their rates (n,). Complex values are allowed (complex step).
-    prescribed:
-        Prescribed part of each joint coordinate (default zero).
+    time:
+        Time, for prescribed joint motions.
     base:
-        Motion of the frame the first joint hangs from (default: the inertial frame at rest).
+        Motion of the frame the first joint hangs from (default: :func:`rest_frame`).
 
     Returns
     -------
@@ -196,66 +253,65 @@ def chain_motion(
 
     Notes
     -----
-    For a rotation joint with ``R = orientation @ Rot(axis, s)`` and parent quantities
-    ``(omega_p, alpha_p, v_p, a_p)``::
+    Each joint has ``R = orientation @ Rot`` and a relative angular velocity ``w_r`` and its rate
+    ``w_r'`` (child components): rotation ``Rot(e, s)``, ``w_r = e s_dot``, ``w_r' = e s_ddot``;
+    tilt ``exp([beta])``, ``w_r = J_r beta_dot``, ``w_r' = J_r beta_ddot + J_r' beta_dot``. With
+    parent quantities ``(omega_p, alpha_p, v_p, a_p)`` and the arm ``d`` (the offset, plus
+    ``orientation e s`` for a translation)::
 
-        omega = R^T omega_p + e s_dot
-        alpha = R^T alpha_p + e s_ddot + (R^T omega_p) x e s_dot
-        v     = R^T (v_p + omega_p x d)
-        a     = R^T (a_p + alpha_p x d + omega_p x (omega_p x d))
+        omega = R^T omega_p + w_r
+        alpha = R^T alpha_p + (R^T omega_p) x w_r + w_r'
+        v     = R^T (v_p + omega_p x d) [+ e s_dot]
+        a     = R^T (a_p + alpha_p x d + omega_p x (omega_p x d)
+                     [+ 2 omega_p x orientation e s_dot]) [+ e s_ddot]
 
-    and for a translation joint, with ``r = d + orientation e s`` and ``R = orientation``::
-
-        v = R^T (v_p + omega_p x r) + e s_dot
-        a = R^T (a_p + alpha_p x r + omega_p x (omega_p x r) + 2 omega_p x R e s_dot) + e s_ddot
-
-    where ``s_dot = g.q_dot + prescribed rate`` and ``s_ddot = g.q_ddot + q_dot^T H q_dot +
-    prescribed acceleration``.
+    (bracketed terms: translation joints only).
     """
     q = np.asarray(q)
     n = q.shape[0]
     dtype = np.result_type(q, q_dot, q_ddot, float)
-    prescribed = list(prescribed) if prescribed is not None else [Prescribed()] * len(joints)
-    if len(prescribed) != len(joints):
-        raise ValueError(f"prescribed: {len(prescribed)} entries for {len(joints)} joints")
-    if base is None:
-        zero = np.zeros(3, dtype=dtype)
-        base = LinkMotion(np.eye(3, dtype=dtype), zero, zero, zero, zero, zero,
-                          np.zeros((3, n), dtype=dtype), np.zeros((3, n), dtype=dtype))
-    parent = base
+    parent = rest_frame(n, dtype) if base is None else base
     out: list[LinkMotion] = []
-    for joint, given in zip(joints, prescribed):
-        if joint.coordinate is not None:
-            grad = joint.coordinate.gradient(q)
-            s = joint.coordinate.value(q) + given.value
-            s_dot = grad @ q_dot + given.rate
-            s_ddot = grad @ q_ddot + q_dot @ joint.coordinate.hessian(q) @ q_dot + given.acceleration
-        else:
-            grad = np.zeros(n, dtype=dtype)
-            s, s_dot, s_ddot = given.value, given.rate, given.acceleration
+    for joint in joints:
+        e = joint.axis
+        arm = joint.offset
+        rel = joint.orientation
+        w_rel = np.zeros(3, dtype=dtype)
+        w_rel_rate = np.zeros(3, dtype=dtype)
+        w_rel_partial = np.zeros((3, n), dtype=dtype)
+        slide = None
+        if joint.kind == "rotation":
+            s, s_dot, s_ddot, grad = joint.coordinate.evaluate(q, q_dot, q_ddot, time)
+            rel = joint.orientation @ rotation_about(e, s)
+            w_rel, w_rel_rate, w_rel_partial = e * s_dot, e * s_ddot, np.outer(e, grad)
+        elif joint.kind == "tilt":
+            e1, e2 = joint.tilt_axes
+            values = [c.evaluate(q, q_dot, q_ddot, time) for c in joint.tilt_coordinates]
+            beta = e1 * values[0][0] + e2 * values[1][0]
+            beta_dot = e1 * values[0][1] + e2 * values[1][1]
+            beta_ddot = e1 * values[0][2] + e2 * values[1][2]
+            tilt, jac, jac_rate = tilt_rotation(beta, beta_dot)
+            rel = joint.orientation @ tilt
+            w_rel = jac @ beta_dot
+            w_rel_rate = jac @ beta_ddot + jac_rate @ beta_dot
+            w_rel_partial = jac @ (np.outer(e1, values[0][3]) + np.outer(e2, values[1][3]))
+        elif joint.kind == "translation":
+            s, s_dot, s_ddot, grad = joint.coordinate.evaluate(q, q_dot, q_ddot, time)
+            slide = joint.orientation @ e
+            arm = joint.offset + slide * s
+        rt = rel.T
         w_p, al_p = parent.angular_velocity, parent.angular_acceleration
         v_p, a_p = parent.origin_velocity, parent.origin_acceleration
         W_p, V_p = parent.angular_partial, parent.velocity_partial
-        e = joint.axis
-        if joint.kind == "rotation":
-            rel = joint.orientation @ rotation_about(e, s)
-            arm = joint.offset
-        else:
-            rel = joint.orientation
-            arm = joint.offset + (joint.orientation @ e) * (s if joint.kind == "translation" else 0.0)
-        rt = rel.T
-        omega = rt @ w_p
-        alpha = rt @ al_p
+        omega_carried = rt @ w_p
+        omega = omega_carried + w_rel
+        alpha = rt @ al_p + np.cross(omega_carried, w_rel) + w_rel_rate
+        W = rt @ W_p + w_rel_partial
         v = rt @ (v_p + np.cross(w_p, arm))
         a = rt @ (a_p + np.cross(al_p, arm) + np.cross(w_p, np.cross(w_p, arm)))
-        W = rt @ W_p
         V = rt @ (V_p - skew(arm) @ W_p)
-        if joint.kind == "rotation":
-            alpha = alpha + e * s_ddot + np.cross(omega, e) * s_dot
-            omega = omega + e * s_dot
-            W = W + np.outer(e, grad)
-        elif joint.kind == "translation":
-            a = a + rt @ (2.0 * np.cross(w_p, joint.orientation @ e) * s_dot) + e * s_ddot
+        if slide is not None:
+            a = a + rt @ (2.0 * np.cross(w_p, slide) * s_dot) + e * s_ddot
             v = v + e * s_dot
             V = V + np.outer(e, grad)
         motion = LinkMotion(
