@@ -307,3 +307,73 @@ def test_bench_aero_runs_small(taichi_runtime, capsys):
     assert bench_aero.run(parser.parse_args(["--cases", "8", "--repeats", "1"])) == 0
     out = capsys.readouterr().out
     assert "ratio numpy / Taichi" in out and "8/8 converged" in out
+
+
+def _element_case(rng, n_element=4, gauss=3):
+    xi, w = np.polynomial.legendre.leggauss(gauss)
+    length = rng.uniform(0.1, 0.2, n_element)
+    root = np.stack([rng.uniform(0.1, 0.5, n_element), np.zeros(n_element), np.zeros(n_element)], -1)
+    omega = np.array([0.05, 0.1, 110.0])
+    radius = root[:, :1] + (0.5 + 0.5 * xi)[None, :] * length[:, None]
+    # pitch near the inflow angle so that alpha stays in -10..15 deg, mostly attached flow
+    inflow_angle = np.arctan2(40.0, omega[2] * radius)
+    angle = inflow_angle + rng.uniform(-0.15, 0.25, radius.shape)
+    return dict(
+        length=length, xi=0.5 + 0.5 * xi, weights=0.5 * w, section_angle=angle, chord=0.08, ac_offset=0.004,
+        root_position=root, frame_angular_velocity=omega, frame_origin_velocity=np.array([0.3, -0.2, 0.5]),
+        air_velocity=np.broadcast_to([0.0, 0.0, -40.0], radius.shape + (3,)).copy(),
+        density=1.225, speed_of_sound=340.0,
+    )
+
+
+def test_element_aero_tangents_match_finite_differences():
+    rng = np.random.default_rng(11)
+    airfoil = shipped_airfoil("naca0012")
+    case = _element_case(rng)
+    q = rng.normal(scale=0.01, size=(4, 15))
+    q_dot = rng.normal(scale=0.5, size=(4, 15))
+    forces = aero.element_aero_forces(airfoil, **case, q=q, q_dot=q_dot)
+    assert np.all(np.abs(np.degrees(forces.alpha)) < 20.0)
+    h = 1e-7
+    stiffness_fd = np.zeros_like(forces.stiffness)
+    damping_fd = np.zeros_like(forces.damping)
+    for j in range(15):
+        e = np.zeros(15)
+        e[j] = h
+        stiffness_fd[..., j] = (aero.element_aero_forces(airfoil, **case, q=q + e, q_dot=q_dot).force
+                                - aero.element_aero_forces(airfoil, **case, q=q - e, q_dot=q_dot).force) / (2 * h)
+        damping_fd[..., j] = (aero.element_aero_forces(airfoil, **case, q=q, q_dot=q_dot + e).force
+                              - aero.element_aero_forces(airfoil, **case, q=q, q_dot=q_dot - e).force) / (2 * h)
+    # central differences: truncation O(h^2) ~ 1e-14 relative, round-off ~ 1e-16 |f| / h ~ 1e-8 of
+    # the matrix scale; the bilinear table is linear within a cell (a step crossing a grid line
+    # would show as an O(1) error)
+    np.testing.assert_allclose(forces.stiffness, stiffness_fd, atol=1e-7 * np.abs(forces.stiffness).max())
+    np.testing.assert_allclose(forces.damping, damping_fd, atol=1e-7 * np.abs(forces.stiffness).max())
+    assert np.abs(forces.damping).max() > 1e-3 * np.abs(forces.stiffness).max()  # not trivially zero
+
+
+def test_element_projection_of_undeformed_element_matches_section_loads():
+    # at q = 0 the element's generalized forces on the rigid translations and on the flap slope
+    # equal the integrated section loads (force and moment) from aero.section_loads
+    rng = np.random.default_rng(12)
+    airfoil = shipped_airfoil("naca0012")
+    case = _element_case(rng, n_element=3)
+    zero = np.zeros((3, 15))
+    forces = aero.element_aero_forces(airfoil, **case, q=zero, q_dot=zero)
+    radius_x = case["root_position"][:, :1] + case["xi"][None, :] * case["length"][:, None]
+    position = np.stack([radius_x, np.zeros_like(radius_x), np.zeros_like(radius_x)], -1) + 0 * case["air_velocity"]
+    omega = case["frame_angular_velocity"]
+    velocity = case["frame_origin_velocity"] + np.cross(omega, position)
+    orientation = aero.rotation_x(case["section_angle"])
+    omega_x = np.einsum("...i,...i->...", np.broadcast_to(omega, position.shape), orientation[..., :, 0])
+    loads = aero.section_loads(airfoil, case["air_velocity"], velocity, orientation, omega_x,
+                               np.full(radius_x.shape, 0.08), np.full(radius_x.shape, 0.004), 1.225, 340.0)
+    weights = case["weights"][None, :] * case["length"][:, None]
+    total = np.einsum("eg,egi->ei", weights, loads.force)
+    # rigid translations: u (DOFs 0-3 all 1), v (v1 = v2 = 1), w (w1 = w2 = 1)
+    np.testing.assert_allclose(forces.force[:, 0:4].sum(-1), total[:, 0], atol=1e-12 * np.abs(total).max())
+    np.testing.assert_allclose(forces.force[:, [4, 6]].sum(-1), total[:, 1], rtol=1e-12)
+    np.testing.assert_allclose(forces.force[:, [8, 10]].sum(-1), total[:, 2], rtol=1e-12)
+    # rigid torsion phi = 1 everywhere: the integrated pitching moment
+    torsion = np.einsum("eg,eg->e", weights, loads.moment_section)
+    np.testing.assert_allclose(forces.force[:, 12:15].sum(-1), torsion, rtol=1e-12)

@@ -672,3 +672,168 @@ def taichi_section_backend(airfoil, *args):
     """``section_backend`` for :func:`rigid_rotor_loads`: the Taichi kernel, ``(force, moment)``."""
     force, moment, _ = section_loads_taichi(airfoil, *args)
     return force, moment
+
+
+# ---------------------------------------------------------------------------------------------
+# generalized forces of the 15-DOF beam element (shape functions and triad of tiltti.beam)
+
+
+@dataclass(frozen=True)
+class ElementAeroForces:
+    """Aerodynamic generalized forces of beam elements and their tangents, batched ``[...]``.
+
+    Attributes
+    ----------
+    force:
+        ``[..., 15]`` generalized applied force (add to the right-hand side; subtract from the
+        residual ``f_inertia + f_elastic``).
+    stiffness, damping:
+        ``[..., 15, 15]``: ``d force / d q`` and ``d force / d q_dot``.
+    section:
+        ``[..., G, 3]`` section-frame loads per span ``(f_y, f_z, m_x)`` at the Gauss points.
+    position:
+        ``[..., G, 3]`` deflected elastic-axis points in the frame (m).
+    alpha:
+        ``[..., G]`` angle of attack (rad).
+    """
+
+    force: np.ndarray
+    stiffness: np.ndarray
+    damping: np.ndarray
+    section: np.ndarray
+    position: np.ndarray
+    alpha: np.ndarray
+
+
+def element_aero_forces(
+    airfoil: AirfoilTable,
+    length,
+    xi,
+    weights,
+    section_angle,
+    chord,
+    ac_offset,
+    root_position,
+    frame_angular_velocity,
+    frame_origin_velocity,
+    air_velocity,
+    q,
+    q_dot,
+    density,
+    speed_of_sound,
+    lift_factor=1.0,
+) -> ElementAeroForces:
+    """Quasi-steady aerodynamic generalized forces on 15-DOF elements, with analytic tangents.
+
+    Kinematics at each aerodynamic Gauss point (``tiltti.beam`` conventions): section coordinates
+    ``z = S q`` (:func:`tiltti.beam.shape_matrix`), elastic-axis point
+    ``r = root + (xi L, 0, 0) + (u, v, w)``, velocity ``V = V_O + Omega x r + (u, v, w)_dot``,
+    chord and normal directions ``a, b`` of the Hodges-Dowell triad
+    (:func:`tiltti.beam.section_triad` with ``rho = (v', w', phi)`` and the section angle),
+    angular velocity about the section axis ``omega_x = b . a_dot + Omega . (a x b)``. Relative
+    wind ``w_y = a . (V_air - V)``, ``w_z = b . (V_air - V) + omega_x (c/2 - y_ac)``; section loads
+    from :func:`loads_from_relative_wind`. Virtual work: the force ``f_y a + f_z b`` acts at the
+    elastic axis (``dr/dq``), the moment ``m_x`` on the virtual rotation about the section axis
+    ``b . da`` (so ``Q = sum_g w_g L S^T [f_y a + f_z b, m_x (Da^T b)]``). Tangents: the chain rule
+    through these formulas with the triad derivatives ``D, D2`` and the table slopes
+    (:func:`section_load_jacobian`); ``tests/test_aero.py`` checks them against central differences.
+
+    Parameters
+    ----------
+    airfoil:
+        C81 table.
+    length:
+        ``[...]`` element lengths (m).
+    xi, weights:
+        ``[G]`` (or ``[..., G]``) aerodynamic Gauss points on the element in [0, 1] and weights
+        summing to the covered fraction of the element (multiplied by ``L`` here).
+    section_angle, chord, ac_offset:
+        ``[..., G]``: pretwist plus pitch (rad), chord (m), aerodynamic centre ahead of the elastic
+        axis (m).
+    root_position, frame_angular_velocity, frame_origin_velocity:
+        ``[..., 3]``: element root in the frame, frame angular velocity and origin velocity (frame
+        components).
+    air_velocity:
+        ``[..., G, 3]`` air velocity at the points (frame components), independent of ``q``.
+    q, q_dot:
+        ``[..., 15]`` element DOFs in the local order of CONTRIBUTING.md.
+    density, speed_of_sound, lift_factor:
+        Broadcast to ``[..., G]``.
+    """
+    from tiltti.beam import section_triad, shape_matrix
+
+    length = np.asarray(length, dtype=np.float64)
+    xi = np.asarray(xi, dtype=np.float64)
+    shape_full = shape_matrix(xi.reshape(-1) if xi.ndim == 1 else xi[(0,) * (xi.ndim - 1)], length)
+    s6 = shape_full[..., :6, :]  # [..., G, 6, 15]
+    z = np.einsum("...gka,...a->...gk", s6, q)
+    z_dot = np.einsum("...gka,...a->...gk", s6, q_dot)
+    omega = np.asarray(frame_angular_velocity, dtype=np.float64)[..., None, :]
+    along = xi[..., :, None] * length[..., None, None] * np.array([1.0, 0.0, 0.0])
+    position = np.asarray(root_position)[..., None, :] + along + z[..., 0:3]
+    velocity = np.asarray(frame_origin_velocity)[..., None, :] + np.cross(omega, position) + z_dot[..., 0:3]
+    P, D, D2, _ = section_triad(z[..., 3:6], np.asarray(section_angle, dtype=np.float64))
+    a, b = P[..., 1, :], P[..., 2, :]
+    Da, Db = D[..., 1, :, :], D[..., 2, :, :]  # [..., G, k, m]
+    D2a = D2[..., 1, :, :, :]  # [..., G, k, m, n]
+    rho_dot = z_dot[..., 3:6]
+    a_dot = np.einsum("...km,...m->...k", Da, rho_dot)
+    normal = np.cross(a, b)
+    omega_x = np.einsum("...k,...k->...", b, a_dot) + np.einsum("...k,...k->...", omega, normal)
+    chord = np.broadcast_to(np.asarray(chord, dtype=np.float64), omega_x.shape)
+    ac_offset = np.broadcast_to(np.asarray(ac_offset, dtype=np.float64), omega_x.shape)
+    lever = 0.5 * chord - ac_offset
+    relative = np.asarray(air_velocity) - velocity
+    w = np.zeros(relative.shape)
+    w[..., 1] = np.einsum("...k,...k->...", a, relative)
+    w[..., 2] = np.einsum("...k,...k->...", b, relative) + lever * omega_x
+    density = np.broadcast_to(np.asarray(density, dtype=np.float64), omega_x.shape)
+    sound = np.broadcast_to(np.asarray(speed_of_sound, dtype=np.float64), omega_x.shape)
+    lift_factor = np.broadcast_to(np.asarray(lift_factor, dtype=np.float64), omega_x.shape)
+    force_section, moment_x, alpha, _, _ = loads_from_relative_wind(airfoil, w, chord, ac_offset, density, sound,
+                                                                     lift_factor)
+    jac = section_load_jacobian(airfoil, w, chord, ac_offset, density, sound, lift_factor)  # [..., G, 3, 2]
+    f_y, f_z = force_section[..., 1], force_section[..., 2]
+    h = np.einsum("...k,...km->...m", b, Da)
+    generalized = np.concatenate([f_y[..., None] * a + f_z[..., None] * b, moment_x[..., None] * h], -1)
+
+    # derivatives of (w_y, w_z) with respect to z (6) and z_dot (6)
+    skew_omega = np.zeros(omega.shape[:-1] + (3, 3))
+    skew_omega[..., 0, 1], skew_omega[..., 0, 2] = -omega[..., 2], omega[..., 1]
+    skew_omega[..., 1, 0], skew_omega[..., 1, 2] = omega[..., 2], -omega[..., 0]
+    skew_omega[..., 2, 0], skew_omega[..., 2, 1] = -omega[..., 1], omega[..., 0]
+    d_rel_d_pos = -np.broadcast_to(skew_omega, relative.shape + (3,))  # d relative_i / d pos_j
+    d_a_dot = np.einsum("...kmn,...n->...km", D2a, rho_dot)  # d a_dot_k / d rho_m
+    d_normal = np.cross(np.moveaxis(Da, -1, -2), b[..., None, :]) + np.cross(a[..., None, :], np.moveaxis(Db, -1, -2))
+    d_omega_x_d_rho = (np.einsum("...km,...k->...m", Db, a_dot) + np.einsum("...k,...km->...m", b, d_a_dot)
+                       + np.einsum("...k,...mk->...m", omega, d_normal))
+    d_omega_x_d_rho_dot = h
+    dw_dz = np.zeros(relative.shape[:-1] + (2, 6))
+    dw_dz[..., 0, 0:3] = np.einsum("...i,...ij->...j", a, d_rel_d_pos)
+    dw_dz[..., 1, 0:3] = np.einsum("...i,...ij->...j", b, d_rel_d_pos)
+    dw_dz[..., 0, 3:6] = np.einsum("...km,...k->...m", Da, relative)
+    dw_dz[..., 1, 3:6] = np.einsum("...km,...k->...m", Db, relative) + lever[..., None] * d_omega_x_d_rho
+    dw_dzdot = np.zeros_like(dw_dz)
+    dw_dzdot[..., 0, 0:3] = -a
+    dw_dzdot[..., 1, 0:3] = -b
+    dw_dzdot[..., 1, 3:6] = lever[..., None] * d_omega_x_d_rho_dot
+    dg_dz = jac @ dw_dz  # [..., G, 3, 6]: (f_y, f_z, m_x)
+    dg_dzdot = jac @ dw_dzdot
+
+    def d_generalized(dg, with_geometry):
+        out = np.zeros(dg.shape[:-2] + (6, 6))
+        out[..., 0:3, :] = a[..., :, None] * dg[..., 0, None, :] + b[..., :, None] * dg[..., 1, None, :]
+        out[..., 3:6, :] = h[..., :, None] * dg[..., 2, None, :]
+        if with_geometry:
+            out[..., 0:3, 3:6] += f_y[..., None, None] * Da + f_z[..., None, None] * Db
+            d_h = np.einsum("...kn,...km->...mn", Db, Da) + np.einsum("...k,...kmn->...mn", b, D2a)
+            out[..., 3:6, 3:6] += moment_x[..., None, None] * d_h
+        return out
+
+    w_g = np.asarray(weights, dtype=np.float64) * length[..., None]
+    force = np.einsum("...g,...gka,...gk->...a", w_g, s6, generalized)
+    stiffness = np.einsum("...g,...gka,...gkl,...glb->...ab", w_g, s6, d_generalized(dg_dz, True), s6, optimize=True)
+    damping = np.einsum("...g,...gka,...gkl,...glb->...ab", w_g, s6, d_generalized(dg_dzdot, False), s6,
+                        optimize=True)
+    section = np.stack([f_y, f_z, moment_x], -1)
+    return ElementAeroForces(force, stiffness, damping, section, position, alpha)
