@@ -149,3 +149,17 @@ def test_load_reports_the_file_name(tmp_path):
         load_configuration(path)
     with pytest.raises(ConfigError, match="built-in models are"):
         builtin_model_path("no_such_model")
+
+
+@pytest.mark.parametrize("name", ["mtr_wing", "mtr_blade"])
+def test_builtin_models_load_and_every_number_says_what_it_rests_on(name):
+    path = builtin_model_path(name)
+    assert load_configuration(path).name
+    lines = path.read_text().splitlines()
+    for i, line in enumerate(lines):
+        key, sep, value = line.partition("=")
+        if not sep or line.lstrip().startswith("#") or not any(c.isdigit() for c in value.split("#")[0]):
+            continue
+        # an inline comment, or a comment block right above (possibly over a multi-line table)
+        above = [l for l in lines[max(0, i - 4):i] if l.strip()]
+        assert "#" in line or any(l.lstrip().startswith("#") for l in above[-2:]), f"{path.name}:{i + 1}: {line}"

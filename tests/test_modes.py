@@ -97,3 +97,18 @@ def test_modes_command_reports_bad_configuration(tmp_path, capsys):
     config.write_text(BLADE_TOML.replace("elements = 4", "elements = -4"))
     assert main(["modes", str(config), "--output", str(tmp_path)]) == 2
     assert "bad.toml: blade.elements = -4" in capsys.readouterr().out
+
+
+def test_modes_command_overrides_fields_by_dotted_path(tmp_path, capsys):
+    config = tmp_path / "blade.toml"
+    config.write_text(BLADE_TOML.replace("fan_plot_rpm = [0.0, 120.0, 3]", ""))
+    assert main(["modes", str(config), "--output", str(tmp_path), "--count", "2"]) == 0
+    assert main(["modes", str(config), "--output", str(tmp_path / "stiff"), "--count", "2",
+                 "--set", "blade.stiffness_scale.flap=4.0", "--set", "rotor.rotor_speed_rpm=0"]) == 0
+    with xr.open_dataset(tmp_path / "blade_blade_modes.nc") as spinning, \
+            xr.open_dataset(tmp_path / "stiff" / "blade_blade_modes.nc") as stiff:
+        # Nonrotating with 4x flap stiffness: the first flap frequency is 2 x sqrt(EI/m L^4) 3.516/2pi.
+        assert stiff.frequency.values[0] == pytest.approx(2 * 3.516015 / (2 * math.pi), rel=1e-3)  # rotary inertia m k_t^2 and 4 elements: ~2e-4
+        assert spinning.frequency.values[0] != pytest.approx(stiff.frequency.values[0], rel=1e-3)
+    assert main(["modes", str(config), "--set", "blade.elements=0"]) == 2
+    assert "blade.elements = 0" in capsys.readouterr().out

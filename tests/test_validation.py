@@ -19,11 +19,11 @@ def test_exact_solver_reduces_to_the_closed_forms_without_offset():
     # closed forms; 1e-11 relative is the brentq bracket and expm round-off.
     beam = CoupledBeam(flap_stiffness=2.0, torsion_stiffness=0.5, mass_per_length=1.5, cg_offset=0.0,
                        torsional_inertia_cg=0.01, length=1.3)
-    roots = beam.frequencies_rad_s(5, highest_rad_s=80.0)
+    roots = beam.frequencies_rad_s(5, highest_rad_s=80.0, grid_points=800)  # roots >= 3 rad/s apart
     closed = np.sort(np.concatenate([bending_frequencies_rad_s(2.0, 1.5, 1.3, 3),
                                      fixed_free_rod_frequencies_rad_s(0.5, 0.01, 1.3, 3)]))[:5]
     np.testing.assert_allclose(roots, closed, rtol=1e-11)
-    coupled = dataclasses.replace(beam, cg_offset=0.05).frequencies_rad_s(5, highest_rad_s=80.0)
+    coupled = dataclasses.replace(beam, cg_offset=0.05).frequencies_rad_s(5, highest_rad_s=80.0, grid_points=800)
     assert np.max(np.abs(coupled / roots - 1)) > 1e-3  # the offset changes the roots
 
 

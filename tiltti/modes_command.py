@@ -4,7 +4,8 @@ CONFIG is a TOML file or the name of a built-in model (``tiltti/data/models``: `
 ``mtr_blade``). For a ``[wing]`` the wing with its pylon is analysed (with its Caughey damping, if
 given); for a ``[rotor]`` with ``[blade]`` one blade in the rotating frame at ``rotor_speed_rpm``,
 and, when ``rotor.fan_plot_rpm`` (or ``--rpm``) gives a speed range, a fan plot with the n/rev lines.
-Files go to ``--output`` (default: the current folder) as ``NAME_wing_modes.nc``,
+``--set PATH=VALUE`` replaces fields by dotted path (``--set wing.fairings.installed=false`` gives
+the fairings-off wing). Files go to ``--output`` (default: the current folder) as ``NAME_wing_modes.nc``,
 ``NAME_blade_modes.nc`` and ``NAME_blade_fan.png``.
 """
 
@@ -12,12 +13,20 @@ from __future__ import annotations
 
 import argparse
 import json
+import tomllib
 from pathlib import Path
 
 import numpy as np
 
 from tiltti import __version__
-from tiltti.config import ConfigError, Configuration, builtin_model_path, configuration_to_dict, load_configuration
+from tiltti.config import (
+    ConfigError,
+    Configuration,
+    builtin_model_path,
+    configuration_to_dict,
+    load_configuration,
+    replaced,
+)
 from tiltti.modes import MODE_KINDS, ModalResult, blade_fan, modes_dataset, plot_fan, structural_modes
 from tiltti.structure import blade_model, wing_model
 
@@ -28,6 +37,9 @@ def add_parser(subparsers) -> argparse.ArgumentParser:
     parser.add_argument("config", help="TOML configuration file or built-in model name")
     parser.add_argument("--output", type=Path, default=Path("."), help="folder for the NetCDF and PNG files")
     parser.add_argument("--count", type=int, default=None, help="number of modes (default: [modes] count)")
+    parser.add_argument("--set", action="append", default=[], metavar="PATH=VALUE",
+                        help="replace a field by dotted path, VALUE in TOML syntax "
+                             "(e.g. wing.fairings.installed=false); repeatable")
     parser.add_argument("--rpm", type=float, nargs=3, metavar=("LOW", "HIGH", "SPEEDS"), default=None,
                         help="fan-plot speed range (overrides rotor.fan_plot_rpm)")
     parser.set_defaults(func=run)
@@ -42,6 +54,20 @@ def resolve_config(name: str) -> Configuration:
             raise ConfigError(f"{path}: no such configuration file")
         return load_configuration(path)
     return load_configuration(builtin_model_path(name))
+
+
+def apply_overrides(config: Configuration, assignments: list[str]) -> Configuration:
+    """``config`` with each ``PATH=VALUE`` (VALUE parsed as TOML) replaced and re-validated."""
+    for assignment in assignments:
+        path, sep, text = assignment.partition("=")
+        if not sep or not path.strip():
+            raise ConfigError(f"--set {assignment!r}: expected PATH=VALUE, e.g. wing.stiffness_scale.flap=1.5")
+        try:
+            value = tomllib.loads(f"value = {text.strip()}")["value"]
+        except tomllib.TOMLDecodeError as error:
+            raise ConfigError(f"--set {assignment!r}: VALUE is not a TOML value ({error})") from None
+        config = replaced(config, path.strip(), value)
+    return config
 
 
 def format_modes(result: ModalResult, title: str, rotor_speed_rpm: float | None = None) -> str:
@@ -72,7 +98,7 @@ def _attrs(config: Configuration, part: str) -> dict:
 
 def run(args) -> int:
     try:
-        config = resolve_config(args.config)
+        config = apply_overrides(resolve_config(args.config), args.set)
     except ConfigError as error:
         print(f"error: {error}")
         return 2
