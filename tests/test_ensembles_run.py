@@ -575,3 +575,16 @@ def test_in_process_run_needs_no_dask(tmp_path):
     assert done.returncode == 0, done.stderr
     assert "12 cases (6 ok, 6 diverged, 0 failed)" in done.stdout
     assert "--workers/--scheduler need Dask: pip install 'tiltti[dask]'" in done.stderr
+
+
+def test_command_plugs_into_the_tiltti_cli(tmp_path, monkeypatch, capsys):
+    from tiltti import cli
+    from tiltti.ensembles import command
+
+    # what registering "run" in COMMAND_MODULES (left to the lead) will do
+    monkeypatch.setitem(cli.COMMAND_MODULES, "run", "tiltti.ensembles.command")
+    monkeypatch.setitem(command.RUNNER_FACTORIES, "oscillator", "test_ensembles_run:OscillatorRunner")
+    out = tmp_path / "cli.nc"
+    assert cli.main(["run", str(write_spec(tmp_path)), "-o", str(out), "--no-progress"]) == 0
+    assert "12 cases (6 ok, 6 diverged, 0 failed)" in capsys.readouterr().out
+    assert archive.read_netcdf(out).sizes["case"] == 12
