@@ -31,7 +31,8 @@ class ModalResult:
     Attributes
     ----------
     frequency_hz:
-        Natural frequencies |lambda| / 2 pi (Hz), shape (mode,).
+        Natural frequencies |lambda| / 2 pi (Hz), shape (mode,). In the symmetric problem a negative
+        eigenvalue (a statically unstable mode) is reported as a negative frequency.
     damping_ratio:
         -Re lambda / |lambda| (zero for the undamped symmetric problem), shape (mode,).
     shapes:
@@ -99,7 +100,7 @@ def _state_space_modes(mass, stiffness, velocity_matrix, count):
     a = np.block([[zero, identity], [-stiffness, -velocity_matrix]])
     b = np.block([[identity, zero], [zero, mass]])
     eigenvalues, vectors = scipy.linalg.eig(a, b)
-    # One of each complex pair; real (overdamped) roots are kept once each with Im = 0.
+    # One of each complex pair (Im > 0); real (overdamped or divergent) roots are left out.
     keep = eigenvalues.imag > 1e-12 * np.abs(eigenvalues).max()
     eigenvalues, vectors = eigenvalues[keep], vectors[:n, keep]
     order = np.argsort(np.abs(eigenvalues))[:count]
