@@ -23,15 +23,21 @@ def _worker_state():
     return os.getpid(), None if settings is None else settings.threads
 
 
-def test_local_cluster_run_equals_in_process_run(tmp_path):
+@pytest.fixture(scope="module")
+def client():
+    """One local cluster of 2 worker processes for this module, shut down after it."""
+    with dask_client(workers=2) as local_client:
+        yield local_client
+
+
+def test_local_cluster_run_equals_in_process_run(tmp_path, client):
     spec = load_spec(write_spec(tmp_path, SPEC.replace("batch_size = 5", "batch_size = 2")))
     in_process = run_ensemble(spec, OscillatorRunner(), tmp_path / "local" / "out.nc",
                               progress=False)
-    with dask_client(workers=2) as client:
-        workers = client.run(_worker_state)
-        distributed_run = run_ensemble(spec, OscillatorRunner(), tmp_path / "dask" / "out.nc",
-                                       executor=DaskExecutor(client, OscillatorRunner),
-                                       progress=False)
+    workers = client.run(_worker_state)
+    distributed_run = run_ensemble(spec, OscillatorRunner(), tmp_path / "dask" / "out.nc",
+                                   executor=DaskExecutor(client, OscillatorRunner),
+                                   progress=False)
     # two worker processes, each with its own Taichi runtime (one thread, as the worker has)
     assert len(workers) == 2
     assert len({pid for pid, _ in workers.values()} | {os.getpid()}) == 3
@@ -53,11 +59,12 @@ def test_client_needs_one_of_scheduler_or_workers(kwargs, message):
             pass
 
 
-def test_command_runs_on_a_local_cluster(tmp_path, capsys):
+def test_command_runs_on_a_scheduler(tmp_path, capsys, client):
     from test_ensembles_run import _command
 
     spec_path = write_spec(tmp_path)
-    assert _command(["run", str(spec_path), "-o", str(tmp_path / "dask.nc"), "--workers", "2",
+    assert _command(["run", str(spec_path), "-o", str(tmp_path / "dask.nc"),
+                     "--scheduler", client.scheduler.address,
                      "--no-progress", "--runner", "test_ensembles_run:OscillatorRunner"]) == 0
     assert capsys.readouterr().out.startswith("12 cases (6 ok, 6 diverged, 0 failed); 3 batches")
     reference = run_ensemble(load_spec(spec_path), OscillatorRunner(), tmp_path / "local.nc",
