@@ -12,6 +12,7 @@ import importlib
 # benchmark name -> module with add_arguments(parser) and run(args)
 BENCHMARK_MODULES: dict[str, str] = {
     "aero": "tiltti.bench_aero",
+    "damping": "tiltti.bench_damping",
 }
 
 

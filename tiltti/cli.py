@@ -14,6 +14,7 @@ import sys
 # subcommand name -> module that defines it
 COMMAND_MODULES: dict[str, str] = {
     "bench": "tiltti.bench",
+    "damping": "tiltti.damping_command",
     "modes": "tiltti.modes_command",
     "validate": "tiltti.validation.command",
     "trim": "tiltti.trim_command",
