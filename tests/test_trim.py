@@ -162,3 +162,50 @@ def test_trim_command_prints_and_plots(tmp_path, capsys):
     assert float(rows[2][1]) == pytest.approx(np.degrees(reference.collective[0]), abs=1e-3)
     with pytest.raises(SystemExit, match="allowed"):
         main(["trim", str(aero.MODELS_DIR / "mtr_rotor_aero.toml"), "--airspeed", "0:40kt"])
+
+
+def _mtr_blade_and_equivalent_rigid_rotor():
+    import dataclasses
+
+    from tiltti import config
+
+    blade = config.load_configuration(config.builtin_model_path("mtr_blade"))
+    description, _ = _mtr()
+    radius, hub = blade.rotor.radius_m, blade.rotor.hub_radius_m
+    stations = np.array(blade.blade.sections.station_m)
+    # the rigid rotor with the elastic blade's panels (its elements outboard of the root cutout),
+    # pretwist table and rotor speed: the same Gauss points and geometry
+    edges = (description.root_cutout,) + tuple(
+        (hub + s) / radius for s in blade.blade.node_station_m if (hub + s) / radius > description.root_cutout + 1e-12)
+    rigid = dataclasses.replace(description, panel_edges=edges, twist_stations=tuple((hub + stations) / radius),
+                                twist=tuple(blade.blade.sections.pretwist), sweep_start=1.0, tip_sweep=0.0,
+                                rotor_speed=blade.rotor.rotor_speed_rpm * np.pi / 30.0)
+    return blade, description, rigid
+
+
+def test_elastic_trim_converges_and_tends_to_rigid_trim_as_blade_stiffens():
+    from tiltti import config
+
+    blade, description, rigid = _mtr_blade_and_equivalent_rigid_rotor()
+    airfoil = shipped_airfoil(description.airfoil)
+    airspeed = np.array([60.0, 150.0]) * KT
+    rigid_trim = trim.freewheel_trim(rigid, airfoil, airspeed)
+    elastic = trim.elastic_freewheel_trim(blade, description, airfoil, airspeed)
+    assert np.all(elastic.converged) and np.all(elastic.momentum_valid)
+    scale = aero.torque_scale(description, rigid.rotor_speed)
+    assert np.all(np.abs(elastic.torque) <= 1e-8 * scale)
+    assert elastic.collective[1] > elastic.collective[0]
+    differences = []
+    for factor in (100.0, 1000.0):
+        stiff = blade
+        for kind in ("flap", "lag", "torsion", "axial"):
+            stiff = config.replaced(stiff, f"blade.stiffness_scale.{kind}", factor)
+        result = trim.elastic_freewheel_trim(stiff, description, airfoil, airspeed)
+        differences.append(np.abs(result.collective - rigid_trim.collective))
+    # deflections scale as 1/stiffness, and so does the collective change: x10 stiffer, ~10x closer
+    ratio = differences[0] / differences[1]
+    assert np.all((ratio > 6.0) & (ratio < 14.0))
+    assert np.all(differences[1] < np.radians(0.01))
+    # the baseline elastic blade needs a visibly different collective (torsion under the
+    # propeller moment and the aerodynamic moment): the elastic trim is not the rigid one
+    assert np.all(np.abs(elastic.collective - rigid_trim.collective) > 10 * differences[0])

@@ -693,6 +693,8 @@ class ElementAeroForces:
         ``[..., G, 3]`` section-frame loads per span ``(f_y, f_z, m_x)`` at the Gauss points.
     position:
         ``[..., G, 3]`` deflected elastic-axis points in the frame (m).
+    force_frame, moment_frame:
+        ``[..., G, 3]`` load per span in frame components: ``f_y a + f_z b`` and ``m_x (a x b)``.
     alpha:
         ``[..., G]`` angle of attack (rad).
     """
@@ -702,6 +704,8 @@ class ElementAeroForces:
     damping: np.ndarray
     section: np.ndarray
     position: np.ndarray
+    force_frame: np.ndarray
+    moment_frame: np.ndarray
     alpha: np.ndarray
 
 
@@ -836,4 +840,5 @@ def element_aero_forces(
     damping = np.einsum("...g,...gka,...gkl,...glb->...ab", w_g, s6, d_generalized(dg_dzdot, False), s6,
                         optimize=True)
     section = np.stack([f_y, f_z, moment_x], -1)
-    return ElementAeroForces(force, stiffness, damping, section, position, alpha)
+    return ElementAeroForces(force, stiffness, damping, section, position, generalized[..., 0:3],
+                             moment_x[..., None] * normal, alpha)
