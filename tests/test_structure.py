@@ -158,3 +158,53 @@ def test_precone_tilts_the_centrifugal_load_back_toward_the_disk():
     omega = 20.0 * 2 * math.pi / 60
     np.testing.assert_allclose(model.frame.angular_velocity,
                                omega * np.array([math.sin(math.radians(5)), 0, math.cos(math.radians(5))]))
+
+
+def _skew(c):
+    return np.array([[0.0, -c[2], c[1]], [c[2], 0.0, -c[0]], [-c[1], c[0], 0.0]])
+
+
+def test_pylon_on_a_massless_cantilever_matches_rigid_body_on_tip_springs():
+    """Independent 6-DOF model: exact tip stiffness of a massless cantilever + rigid-body mass.
+
+    Tip DOFs (u, v, v', w, w', phi); small rotations of the tip triad theta = (phi, -w', v');
+    the body's CG velocity is t' + theta' x c, so M = J^T diag(m, m, m, I_cg + m(|c|^2 - c c^T)) J
+    with the translation-rotation coupling m [c]x (Goldstein, rigid-body kinetic energy). Tip
+    stiffness: EA/L, GJ/L and EI/L^3 [[12, -6L], [-6L, 4L^2]] per bending plane (exact for a
+    massless uniform beam). The pylon is turned by gamma - beta = 25 deg about z.
+    """
+    lengths = {"flap_stiffness": 40.0, "lag_stiffness": 90.0, "torsion_stiffness": 30.0, "axial_stiffness": 5.0e4}
+    tiny = dict(SECTIONS, mass_per_length=1.0e-6, mass_radius_chordwise=1.0e-4, mass_radius_thickness=1.0e-4,
+                **lengths)
+    pylon = {"mass_kg": 10.0, "cg_offset_m": [0.03, 0.2, -0.05],
+             "inertia_kg_m2": [[0.8, 0.05, 0.02], [0.05, 0.3, -0.04], [0.02, -0.04, 0.9]],
+             "wing_pylon_angle_deg": 35.0}
+    config = configuration_from_dict({"wing": {"semispan_m": LENGTH, "elements": 2, "sweep_deg": 10.0,
+                                               "sections": tiny}, "pylon": pylon})
+    model = wing_model(config)
+    fe = modal_analysis(model.mass, model.stiffness, model.dof_kind).frequency_hz[:6]
+
+    turn = np.array([[math.cos(math.radians(25)), -math.sin(math.radians(25)), 0.0],
+                     [math.sin(math.radians(25)), math.cos(math.radians(25)), 0.0], [0.0, 0.0, 1.0]])
+    c = turn @ np.array(pylon["cg_offset_m"])
+    inertia = turn @ np.array(pylon["inertia_kg_m2"]) @ turn.T
+    m = pylon["mass_kg"]
+    body = np.zeros((6, 6))  # in (t, theta)
+    body[:3, :3] = m * np.eye(3)
+    body[:3, 3:] = -m * _skew(c)
+    body[3:, :3] = m * _skew(c)
+    body[3:, 3:] = inertia + m * (c @ c * np.eye(3) - np.outer(c, c))
+    to_body = np.zeros((6, 6))  # (t, theta) from (u, v, v', w, w', phi)
+    to_body[0, 0] = to_body[1, 1] = to_body[2, 3] = to_body[3, 5] = to_body[5, 2] = 1.0
+    to_body[4, 4] = -1.0
+    mass = to_body.T @ body @ to_body
+    L = LENGTH
+    stiffness = np.zeros((6, 6))
+    stiffness[0, 0] = lengths["axial_stiffness"] / L
+    for (i, j), ei in (((1, 2), lengths["lag_stiffness"]), ((3, 4), lengths["flap_stiffness"])):
+        stiffness[np.ix_([i, j], [i, j])] = ei / L**3 * np.array([[12.0, -6 * L], [-6 * L, 4 * L**2]])
+    stiffness[5, 5] = lengths["torsion_stiffness"] / L
+    exact = modal_analysis(mass, stiffness, ["axial", "lag", "lag", "flap", "flap", "torsion"]).frequency_hz
+    # Beam mass 1e-6 of the body's: frequencies agree to ~1e-6; 1e-5 leaves room, a wrong sign or
+    # axis anywhere in the body kinematics shifts them by percent.
+    np.testing.assert_allclose(fe, exact, rtol=1e-5)
