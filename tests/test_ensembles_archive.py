@@ -109,15 +109,19 @@ def test_small_archive_round_trip_through_netcdf(tmp_path):
     assert again["wing.fairings.installed"].dtype == bool
 
 
-def test_damping_results_go_into_their_own_group(archive_file, tmp_path):
-    path = archive.write_netcdf(archive.read_netcdf(archive_file[0]), tmp_path / "with_damping.nc")
+def test_damping_results_go_into_their_own_group(tmp_path):
+    from tiltti.damping import identify_damping
+
+    # a longer, stable record, so that every case can be identified
+    spec = (SPEC.replace("duration_s = 1.0", "duration_s = 4.0")
+            .replace("dt_s = 0.01", "dt_s = 0.005\ndivergence_limit_m = 1.0")
+            .replace("values = [0.02, -0.05]", "values = [0.02, 0.05]"))
+    path = run_ensemble(load_spec(write_spec(tmp_path, spec)), OscillatorRunner(),
+                        tmp_path / "out.nc", progress=False).output
     root = archive.read_netcdf(path)
-    damping = xr.Dataset(
-        {"damping_ratio": (("case", "channel"), root["effective_damping_ratio"].values,
-                           {"units": "1", "long_name": "identified damping ratio"})},
-        coords={"case": root["case"], "channel": root["channel"],
-                "flight.airspeed_kt": root["flight.airspeed_kt"]},
-        attrs={"method": "moving block"})
+    damping = identify_damping(root["tip_displacement"])
+    # exact free decays: moving block recovers the damping to 1e-6 of critical (tiltti.damping)
+    assert float(abs(damping["damping_ratio"] - root["effective_damping_ratio"]).max()) < 1e-6
     archive.append_group(damping, path, "damping")
     xr.testing.assert_identical(archive.read_netcdf(path, group="damping"), damping)
     xr.testing.assert_identical(archive.read_netcdf(path), root)  # the root is untouched
