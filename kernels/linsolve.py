@@ -57,6 +57,8 @@ SOLVE_STRUCTURE_VIOLATION = 2
 # columns of the per-DOF rows of the BlockArrowTangent table
 _T_BLOCK, _T_LOCAL, _T_HBW, _T_ROWBASE, _T_ROWBASE_B, _T_COLBASE_C, _T_SIZE, _T_INVPERM = range(8)
 _TABLE_WIDTH = 8
+# columns of the per-block rows (after the n DOF rows)
+_B_SIZE, _B_HBW, _B_BAND, _B_STRIP_B, _B_STRIP_C, _B_START = range(6)
 
 
 @dataclass(frozen=True)
@@ -177,10 +179,21 @@ class BlockArrowStructure:
         )
 
     def table(self) -> np.ndarray:
-        """The int32 ``[n_dofs, 8]`` table the Taichi storage reads (module docstring)."""
+        """The int32 table the Taichi storage reads: ``[n_dofs + n_blocks, 8]``.
+
+        Row ``i < n_dofs`` describes model DOF ``i`` (block, local index, half-bandwidth, slot
+        bases) and, in its last column, the model DOF at elimination position ``i``; row
+        ``n_dofs + k`` describes block ``k`` (size, half-bandwidth, offsets, first position).
+        """
         lay = self.layout
         nc = self.n_coupling
-        table = np.zeros((self.n_dofs, _TABLE_WIDTH), dtype=np.int32)
+        table = np.zeros((self.n_dofs + self.n_blocks, _TABLE_WIDTH), dtype=np.int32)
+        start = 0
+        for k, (size, w) in enumerate(zip(self.block_sizes, self.block_half_bandwidths)):
+            table[self.n_dofs + k, :6] = (
+                size, w, lay["band"][k], lay["strip_b"][k], lay["strip_c"][k], start
+            )
+            start += size
         for k, (dofs, w) in enumerate(zip(self.block_dofs, self.block_half_bandwidths)):
             for local, dof in enumerate(dofs):
                 table[dof, _T_BLOCK] = k
@@ -194,7 +207,7 @@ class BlockArrowStructure:
             table[dof, _T_BLOCK] = self.n_blocks
             table[dof, _T_LOCAL] = local
             table[dof, _T_ROWBASE] = lay["coupling"] + local * nc
-        table[:, _T_INVPERM] = self.structured_order
+        table[: self.n_dofs, _T_INVPERM] = self.structured_order
         return table
 
     def pattern(self) -> np.ndarray:
@@ -242,7 +255,7 @@ class BlockArrowStructure:
 
     def _slots(self) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
         """(row DOF, column DOF, storage slot) of every storable entry, from :meth:`table`."""
-        table = self.table()
+        table = self.table()[: self.n_dofs]
         rows, cols = np.nonzero(self.pattern())
         bi, bj = table[rows, _T_BLOCK], table[cols, _T_BLOCK]
         lj = table[cols, _T_LOCAL]
@@ -431,10 +444,6 @@ class BlockArrowTangent:
         nc = structure.n_coupling
         n_blocks = structure.n_blocks
         sizes = structure.block_sizes
-        hbws = structure.block_half_bandwidths
-        band_off = lay["band"]
-        b_off = lay["strip_b"]
-        c_off = lay["strip_c"]
         d_off = lay["coupling"]
         violation = lay["violation"]
         size = lay["size"]
@@ -468,17 +477,19 @@ class BlockArrowTangent:
                 tangent[b, violation] += 1.0
 
         @ti.func
-        def band_factor_and_condense(tangent: ti.template(), work: ti.template(), b, k: ti.template()) -> ti.i32:
+        def band_factor_and_condense(tangent: ti.template(), tangent_map: ti.template(),
+                                     work: ti.template(), b, k) -> ti.i32:
             """LU of block k (no pivoting), X_k = A_k^-1 B_k, y_k = A_k^-1 r_k in place, and
             D -= C_k X_k, r_c -= C_k y_k."""
             status = SOLVE_OK
-            nk = sizes[k]
-            w = hbws[k]
+            row = n + k  # block rows of the table (BlockArrowStructure.table)
+            nk = tangent_map[row, _B_SIZE]
+            w = tangent_map[row, _B_HBW]
             ld = 2 * w + 1
-            a0 = band_off[k]
-            bs0 = b_off[k]
-            cs0 = c_off[k]
-            y0 = starts[k]
+            a0 = tangent_map[row, _B_BAND]
+            bs0 = tangent_map[row, _B_STRIP_B]
+            cs0 = tangent_map[row, _B_STRIP_C]
+            y0 = tangent_map[row, _B_START]
             # band LU, A[i, j] at a0 + i*ld + (j - i + w); Doolittle, row i from rows above
             for i in range(nk):
                 if status == SOLVE_OK:
@@ -539,19 +550,19 @@ class BlockArrowTangent:
                 status = SOLVE_STRUCTURE_VIOLATION
             for p in range(n):
                 work[b, p] = rhs[b, tangent_map[p, _T_INVPERM]]
-            for k in ti.static(range(n_blocks)):
+            for k in range(n_blocks):
                 if status == SOLVE_OK:
-                    status = band_factor_and_condense(tangent, work, b, k)
+                    status = band_factor_and_condense(tangent, tangent_map, work, b, k)
             if status == SOLVE_OK and nc > 0:
                 status = _dense_lu_solve_inplace(tangent, b, d_off, nc, work, nc_start, work, piv0)
             if status == SOLVE_OK:
                 # back out the blocks: x_k = y_k - X_k x_c
-                for k in ti.static(range(n_blocks)):
-                    for i in range(sizes[k]):
-                        s = work[b, starts[k] + i]
-                        for c in range(nc):
-                            s -= tangent[b, b_off[k] + i * nc + c] * work[b, nc_start + c]
-                        work[b, starts[k] + i] = s
+                for i in range(nc_start):
+                    s = work[b, i]
+                    bs = tangent_map[tangent_map[i, _T_INVPERM], _T_ROWBASE_B]
+                    for c in range(nc):
+                        s -= tangent[b, bs + c] * work[b, nc_start + c]
+                    work[b, i] = s
                 for p in range(n):
                     x[b, tangent_map[p, _T_INVPERM]] = work[b, p]
             return status

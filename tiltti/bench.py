@@ -11,6 +11,7 @@ import importlib
 
 # benchmark name -> module with add_arguments(parser) and run(args)
 BENCHMARK_MODULES: dict[str, str] = {
+    "integrate": "tiltti.bench_integrate",
     "aero": "tiltti.bench_aero",
     "damping": "tiltti.bench_damping",
 }
