@@ -583,6 +583,21 @@ def load_spec(path: str | Path) -> EnsembleSpec:
     return parse_spec(text, str(path))
 
 
+def load_core_configuration(reference: str, directory: Path) -> Any:
+    """A spec's ``base`` for the core model (``tiltti.config``): a TOML file relative to the
+    spec's folder when ``reference`` ends in ``.toml`` or names a file there, else the name of a
+    built-in model (``tiltti/data/models/NAME.toml``). A batch runner of the core model can use
+    this as its ``load_base``."""
+    from tiltti.config import builtin_model_path, load_configuration
+
+    path = directory / reference
+    if reference.endswith(".toml") or path.is_file():
+        if not path.is_file():
+            raise SpecError(f"{path}: no such base configuration file")
+        return load_configuration(path)
+    return load_configuration(builtin_model_path(reference))
+
+
 def _check_axis_layout(spec: EnsembleSpec) -> None:
     seen: set[str] = set()
     for path in spec.axis_paths:

@@ -321,3 +321,20 @@ def test_core_configuration_takes_combined_values():
     with pytest.raises(SpecError, match=r"axis 'wing\.semispan_m': value 2\.0 is not allowed: "
                                         r".*last station 2 m"):
         cases_of('[[axis]]\npath = "wing.semispan_m"\nvalues = [1.0, 2.0]\n', base)
+
+
+def test_core_base_is_a_file_or_a_built_in_model(tmp_path):
+    from tiltti.config import ConfigError, builtin_model_path
+    from tiltti.ensembles.spec import load_core_configuration
+
+    built_in = load_core_configuration("mtr_wing", tmp_path)
+    assert built_in.wing is not None and built_in.source == str(builtin_model_path("mtr_wing"))
+    (tmp_path / "mine.toml").write_text(builtin_model_path("mtr_wing").read_text())
+    assert load_core_configuration("mine.toml", tmp_path) == built_in  # source is not compared
+    with pytest.raises(SpecError, match=r"absent\.toml: no such base configuration file"):
+        load_core_configuration("absent.toml", tmp_path)
+    with pytest.raises(ConfigError, match="no built-in model 'mtr_wnig'; built-in models are .*mtr_wing"):
+        load_core_configuration("mtr_wnig", tmp_path)
+    cases = cases_of('[[axis]]\npath = "wing.stiffness_scale.flap"\n'
+                     'logspace = { start = 0.2, stop = 2.0, num = 3 }\n', built_in)
+    assert [c.configuration.wing.stiffness_scale.flap for c in cases] == [0.2, 0.632455532034, 2.0]
