@@ -226,6 +226,10 @@ def test_errors_flag_instead_of_raise():
     est = moving_block(x, DT, band=(2.0, 12.0), errors="flag")
     assert list(est.quality_flag) == [0, NON_FINITE, NO_PEAK, SHORT_RECORD]
     assert np.isfinite(est.damping_ratio[0]) and np.all(np.isnan(est.damping_ratio[1:]))
+    # a record of one cycle, last in the batch (its block and lags would overrun the row)
+    x = damped(np.array([10.0, 1.0]), np.full(2, 0.02), 1575)
+    est = moving_block(x, DT, band=(0.5, 12.0), errors="flag", block_cycles=0.5)
+    assert list(est.quality_flag) == [0, SHORT_RECORD]
 
 
 def test_few_cycles_flag():

@@ -132,11 +132,12 @@ def run(args: argparse.Namespace) -> int:
     band = (4.0, 16.0)
     settings = MovingBlockSettings(band=band)
     moving_block(x[:64], dt, settings, workers=workers)  # warm-up (imports, thread pool, caches)
-    best = math.inf
+    best = best_cpu = math.inf
     for _ in range(max(1, args.repeat)):
-        start = time.perf_counter()
+        start, start_cpu = time.perf_counter(), time.process_time()
         est = moving_block(x, dt, settings, workers=workers)
         best = min(best, time.perf_counter() - start)
+        best_cpu = min(best_cpu, time.process_time() - start_cpu)
     subset = min(args.loop_signals, args.signals)
     start = time.perf_counter()
     loop = [moving_block_per_signal(x[i], dt, settings) for i in range(subset)]
@@ -152,7 +153,8 @@ def run(args: argparse.Namespace) -> int:
     error = np.abs(est.damping_ratio - zeta_true)
     print(f"moving block, {args.signals} signals x {args.samples} samples at {SAMPLE_RATE_HZ:g} Hz "
           f"(modes 5-15 Hz, zeta -3..+10 %, 1 % noise)")
-    print(f"  {'vectorised running sums':<44s} {best:9.3f} s  ({workers} thread(s), best of {args.repeat})")
+    print(f"  {'vectorised running sums':<44s} {best:9.3f} s  ({workers} thread(s), best of {args.repeat}; "
+          f"{best_cpu:.3f} s of CPU)")
     print(f"  {'straightforward per-signal loop (O(N T))':<44s} {loop_time:9.3f} s  "
           f"(timed on {subset} signals, scaled x{args.signals / subset:g})")
     print(f"  {'vectorised function, one signal per call':<44s} {single_time:9.3f} s  "

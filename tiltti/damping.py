@@ -90,7 +90,7 @@ import math
 import os
 from concurrent.futures import ThreadPoolExecutor
 from dataclasses import dataclass
-from typing import Any, Callable, Sequence
+from typing import Any, Callable
 
 import numpy as np
 import scipy.fft
@@ -130,7 +130,6 @@ class DampingInputError(ValueError):
         self.signal_index = signal_index
         self.count = count
         self.reason = reason
-        self.detail = message
 
 
 def _check_range(name: str, value: float, low: float, high: float, low_open: bool = False) -> None:
@@ -379,17 +378,6 @@ def _first_bad(mask: np.ndarray, lead_shape: tuple[int, ...]) -> tuple[tuple[int
     return tuple(int(i) for i in np.unravel_index(flat, lead_shape)), int(mask.sum())
 
 
-def _check_finite(x2d: np.ndarray, lead_shape: tuple[int, ...], errors: str) -> np.ndarray:
-    bad = ~np.isfinite(x2d).all(axis=1)
-    if bad.any() and errors == "raise":
-        index, count = _first_bad(bad, lead_shape)
-        sample = int(np.flatnonzero(~np.isfinite(x2d[int(np.flatnonzero(bad)[0])]))[0])
-        raise DampingInputError(
-            f"signal {index} has a non-finite sample (first at time index {sample}); "
-            f"{count} signal(s) of the batch have non-finite samples", index, count, "non_finite")
-    return bad
-
-
 def spectral_peak(x: np.ndarray, dt: float, band: tuple[float, float], pad_factor: int = 2
                   ) -> tuple[np.ndarray, np.ndarray]:
     """Frequency of the largest spectral peak inside ``band``, per signal (time last).
@@ -440,6 +428,15 @@ def _phasor(theta: np.ndarray, n: int) -> np.ndarray:
     return (hi[:, :, None] * lo[:, None, :]).reshape(theta.shape[0], rows * s)[:, :n]
 
 
+def _cumulative_sum(x: np.ndarray, theta: np.ndarray) -> np.ndarray:
+    """``C[b, k] = sum_{n<k} x[b, n] exp(-i theta[b] n)``, ``k = 0..N`` (``C[:, 0] = 0``)."""
+    n_sig, n = x.shape
+    csum = np.empty((n_sig, n + 1), complex)
+    csum[:, 0] = 0.0
+    np.cumsum(x * _phasor(theta, n), axis=1, out=csum[:, 1:])
+    return csum
+
+
 def sliding_block_transform(x: np.ndarray, theta: np.ndarray, block: np.ndarray) -> np.ndarray:
     """Block Fourier transforms ``F[m] = sum_{n=m}^{m+M-1} x[n] exp(-i theta n)`` for every ``m``.
 
@@ -459,22 +456,13 @@ def sliding_block_transform(x: np.ndarray, theta: np.ndarray, block: np.ndarray)
     -------
     ``[signal, time]`` complex; entries ``m > N - M`` are zero.
     """
-    n_sig, n = x.shape
-    csum = np.zeros((n_sig, n + 1), complex)
-    np.cumsum(x * _phasor(theta, n), axis=1, out=csum[:, 1:])
+    n = x.shape[1]
+    csum = _cumulative_sum(x, theta)
     m = np.arange(n)
     upper = np.minimum(m[None, :] + block[:, None], n)
     out = np.take_along_axis(csum, upper, axis=1) - csum[:, :n]
     out[m[None, :] > n - block[:, None]] = 0.0
     return out
-
-
-def _cumulative_sum(x: np.ndarray, theta: np.ndarray) -> np.ndarray:
-    n_sig, n = x.shape
-    csum = np.empty((n_sig, n + 1), complex)
-    csum[:, 0] = 0.0
-    np.cumsum(x * _phasor(theta, n), axis=1, out=csum[:, 1:])
-    return csum
 
 
 def _log_linear_fit(t: np.ndarray, logmag: np.ndarray, mask: np.ndarray, w: np.ndarray):
@@ -518,9 +506,12 @@ def _moving_block_chunk(x: np.ndarray, dt: float, s: MovingBlockSettings,
     short = span < s.min_fit_cycles * period
     flag[has_peak & short] |= SHORT_RECORD
     good = finite & has_peak & ~short
+    # rows that are not reduced get lengths that keep every index inside their own row
+    block, k_img = np.where(good, block, 1), np.where(good, k_img, 1)
+    j_off = np.where(good, j_off, np.minimum(j_off, 1))
     if not good.any():
-        return dict(frequency_hz=nan, damping_ratio=nan, decay_rate=nan, r_squared=nan,
-                    log_residual=nan, cycles_used=nan, damping_uncertainty=nan, block_seconds=nan, f0=f0, flag=flag, span=span,
+        return dict(frequency_hz=nan, damping_ratio=nan, decay_rate=nan, r_squared=nan, log_residual=nan,
+                    cycles_used=nan, damping_uncertainty=nan, block_seconds=nan, f0=f0, flag=flag, span=span,
                     period=period)
     csum = _cumulative_sum(x, theta0)
     z3j = np.exp(-1j * theta0 * j_off) if s.remove_offset else np.zeros(n_sig, complex)
@@ -606,7 +597,8 @@ def _moving_block_chunk(x: np.ndarray, dt: float, s: MovingBlockSettings,
 
     return dict(frequency_hz=keep(omega_d / (2 * np.pi)), damping_ratio=keep(zeta), decay_rate=keep(sigma),
                 r_squared=keep(r2), log_residual=keep(resid), cycles_used=keep(cycles),
-                damping_uncertainty=keep(uncertainty), block_seconds=keep(block * dt), f0=f0, flag=flag, span=span, period=period)
+                damping_uncertainty=keep(uncertainty), block_seconds=keep(block * dt), f0=f0, flag=flag,
+                span=span, period=period)
 
 
 def _raise_for_flags(flags: np.ndarray, f0: np.ndarray, span: np.ndarray, period: np.ndarray,
