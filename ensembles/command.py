@@ -65,6 +65,8 @@ def add_parser(subparsers: argparse._SubParsersAction) -> argparse.ArgumentParse
     where.add_argument("--scheduler", help="run on the Dask scheduler at ADDRESS")
     parser.add_argument("--runner", help="batch runner factory MODULE:ATTRIBUTE "
                                          "(default: the one registered for the spec's model)")
+    parser.add_argument("--remove-batches", action="store_true",
+                        help="delete the batch files once the archive is written (no resume)")
     parser.add_argument("--no-progress", action="store_true", help="no progress bar")
     parser.set_defaults(func=run_command)
     return parser
@@ -88,7 +90,8 @@ def _execute(args: argparse.Namespace) -> EnsembleResult:
     output = args.output or Path(spec_path.stem + ".nc")
     action = f"tiltti run {spec_path} -o {output}"
     options = dict(batch_size=args.batch_size, batch_dir=args.batch_dir,
-                   progress=not args.no_progress, action=action)
+                   progress=not args.no_progress, action=action,
+                   remove_batches=args.remove_batches)
     if args.workers is None and args.scheduler is None:
         return run_ensemble(spec, factory(), output, **options)
     try:

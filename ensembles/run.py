@@ -292,7 +292,8 @@ def default_batch_dir(output: Path) -> Path:
 def run_ensemble(spec: EnsembleSpec, runner: BatchRunner, output: str | Path, *,
                  batch_size: int | None = None, batch_dir: str | Path | None = None,
                  executor: BatchExecutor | None = None, progress: bool = True,
-                 stream: TextIO | None = None, action: str | None = None) -> EnsembleResult:
+                 stream: TextIO | None = None, action: str | None = None,
+                 remove_batches: bool = False) -> EnsembleResult:
     """Run every case of ``spec`` and write the combined archive to ``output``.
 
     Parameters
@@ -313,6 +314,9 @@ def run_ensemble(spec: EnsembleSpec, runner: BatchRunner, output: str | Path, *,
         Show a :class:`ProgressBar` on ``stream`` (default standard error).
     action:
         What to record in the CF ``history`` attribute (default: ``run_ensemble SPEC``).
+    remove_batches:
+        Delete the batch files (and their folder, when empty) once the archive is written; a
+        later run of the same spec then starts afresh.
 
     Returns
     -------
@@ -354,6 +358,11 @@ def run_ensemble(spec: EnsembleSpec, runner: BatchRunner, output: str | Path, *,
     combined.attrs = archive.global_attributes(spec.text, spec.source, ensemble.fingerprint,
                                                spec.model, history)
     archive.write_netcdf(combined, output)
+    if remove_batches:
+        for batch in batches:
+            (batch_dir / batch.file_name).unlink()
+        if not any(batch_dir.iterdir()):
+            batch_dir.rmdir()
     counts = Counter(str(s) for s in combined["status"].values)
     return EnsembleResult(
         output=output, cases=len(ensemble.cases), batches_run=tuple(sorted(ran)),

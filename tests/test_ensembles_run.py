@@ -530,8 +530,9 @@ def test_command_runs_a_spec_with_a_registered_runner(tmp_path, monkeypatch, cap
 def test_command_names_a_runner_by_module_and_attribute(tmp_path, capsys):
     out = tmp_path / "out.nc"
     assert _command(["run", str(write_spec(tmp_path)), "-o", str(out), "--no-progress",
-                     "--runner", "test_ensembles_run:OscillatorRunner"]) == 0
+                     "--runner", "test_ensembles_run:OscillatorRunner", "--remove-batches"]) == 0
     assert archive.read_netcdf(out).sizes["case"] == 12
+    assert sorted(p.name for p in tmp_path.iterdir()) == ["out.nc", "spec.toml"]
 
 
 def test_command_errors_name_what_is_wrong(tmp_path, monkeypatch, capsys):

@@ -62,6 +62,11 @@ values = ["freewheeling", "powered"]
         cases[0].index = 5
 
 
+def test_no_axes_is_one_case_of_the_base():
+    cases = cases_of("")
+    assert len(cases) == 1 and cases[0].values == () and cases[0].configuration == OscillatorModel()
+
+
 def test_zipped_group_varies_together_and_must_match_in_length():
     body = """
 [[axis]]
