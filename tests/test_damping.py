@@ -255,3 +255,14 @@ def test_spectral_peak_is_refined_between_bins():
     assert ok.all()
     np.testing.assert_allclose(f, [9.7, 10.05], atol=0.02)
     assert POOR_FIT == 1  # flag bits are part of the file format (CF flag_masks)
+
+
+def test_matrix_pencil_results_do_not_depend_on_the_batch():
+    rng = np.random.default_rng(9)
+    n = 3000
+    x = damped(rng.uniform(5, 15, 9), rng.uniform(-0.03, 0.1, 9), n) + 0.02 * rng.standard_normal((9, n))
+    together = matrix_pencil(x, DT, band=(4, 16), workers=2, chunk=4)
+    for i in (0, 4, 8):
+        alone = matrix_pencil(x[i], DT, band=(4, 16))
+        assert alone.damping_ratio[0] == together.damping_ratio[i, 0]
+        assert alone.frequency_hz[0] == together.frequency_hz[i, 0]
