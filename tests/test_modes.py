@@ -9,7 +9,7 @@ import pytest
 import xarray as xr
 
 from tiltti.cli import main
-from tiltti.modes import modal_analysis, modes_dataset, strain_energy_fractions
+from tiltti.modes import modal_analysis, modes_dataset, strain_energy_fractions, track_modes
 
 
 def test_symmetric_problem_gives_mass_normalised_modes_and_energy_labels():
@@ -112,3 +112,20 @@ def test_modes_command_overrides_fields_by_dotted_path(tmp_path, capsys):
         assert spinning.frequency.values[0] != pytest.approx(stiff.frequency.values[0], rel=1e-3)
     assert main(["modes", str(config), "--set", "blade.elements=0"]) == 2
     assert "blade.elements = 0" in capsys.readouterr().out
+
+
+def test_tracking_follows_modes_through_a_frequency_crossing():
+    # Two weakly coupled oscillators whose stiffnesses cross: in frequency order the columns swap
+    # at the crossing; tracking by modal assurance keeps each oscillator in its own column.
+    shapes, frequencies = [], []
+    for k in np.linspace(1.05, 2.95, 8):  # steps of 0.27 straddle k = 2 without landing on it
+        stiffness = np.array([[2.0, 0.002], [0.002, k]])
+        result = modal_analysis(np.eye(2), stiffness, ["flap", "lag"])
+        shapes.append(result.shapes)
+        frequencies.append(result.frequency_hz)
+    order = track_modes(shapes)
+    tracked = np.take_along_axis(np.array(frequencies), order, axis=1)
+    # column 0 started as the k-oscillator (k = 1 < 2): it keeps rising; column 1 stays near sqrt(2).
+    assert np.all(np.diff(tracked[:, 0]) > 0)
+    np.testing.assert_allclose(2 * math.pi * tracked[:, 1], math.sqrt(2.0), rtol=1e-4)  # coupling shift ~1e-5
+    assert not np.array_equal(order[0], order[-1])  # the crossing did swap the frequency order

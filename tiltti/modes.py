@@ -122,20 +122,55 @@ def structural_modes(model, count: int | None = None, with_damping: bool = True)
     )
 
 
-def blade_fan(config, rotor_speeds_rpm, count: int) -> tuple[np.ndarray, np.ndarray]:
+def blade_fan(config, rotor_speeds_rpm, count: int, track: bool = True) -> tuple[np.ndarray, np.ndarray]:
     """Rotating-frame frequencies (Hz) and labels of the blade of ``config`` at each rotor speed.
 
     Returns arrays of shape (speed, mode): the ``count`` lowest modes of
-    :func:`tiltti.structure.blade_model` linearised about its steady state at each speed.
+    :func:`tiltti.structure.blade_model` linearised about its steady state at each speed; with
+    ``track`` the columns follow each mode from speed to speed (:func:`track_modes`) instead of
+    frequency order.
     """
     from tiltti.structure import blade_model
 
-    frequencies, labels = [], []
+    frequencies, labels, shapes = [], [], []
     for rpm in rotor_speeds_rpm:
         result = structural_modes(blade_model(config, rotor_speed_rpm=float(rpm)), count)
         frequencies.append(result.frequency_hz)
         labels.append(result.labels)
-    return np.array(frequencies), np.array(labels)
+        shapes.append(result.shapes)
+    frequencies, labels = np.array(frequencies), np.array(labels)
+    if track:
+        order = track_modes(shapes)
+        frequencies = np.take_along_axis(frequencies, order, axis=1)
+        labels = np.take_along_axis(labels, order, axis=1)
+    return frequencies, labels
+
+
+def modal_assurance(shapes_a: np.ndarray, shapes_b: np.ndarray) -> np.ndarray:
+    """MAC_ij = |a_i^H b_j|^2 / (|a_i|^2 |b_j|^2) of (dof, mode) shape arrays (Allemang 2003)."""
+    cross = np.abs(np.conj(shapes_a).T @ shapes_b) ** 2
+    norms = np.outer(np.sum(np.abs(shapes_a) ** 2, axis=0), np.sum(np.abs(shapes_b) ** 2, axis=0))
+    return cross / np.maximum(norms, 1e-300)
+
+
+def track_modes(shapes_by_step) -> np.ndarray:
+    """Column order that follows each mode along a parameter sweep, shape (step, mode).
+
+    At each step the modes are matched one-to-one to those of the step before by the largest
+    total modal assurance (``scipy.optimize.linear_sum_assignment``), so a mode keeps its column
+    where frequencies cross. ``shapes_by_step``: sequence of (dof, mode) arrays, same sizes.
+    """
+    import scipy.optimize
+
+    count = shapes_by_step[0].shape[1]
+    order = np.zeros((len(shapes_by_step), count), dtype=int)
+    order[0] = np.arange(count)
+    for step in range(1, len(shapes_by_step)):
+        previous = shapes_by_step[step - 1][:, order[step - 1]]
+        mac = modal_assurance(previous, shapes_by_step[step])
+        rows, columns = scipy.optimize.linear_sum_assignment(-mac)
+        order[step, rows] = columns
+    return order
 
 
 def strain_energy_fractions(stiffness: np.ndarray, shapes: np.ndarray, dof_kind) -> np.ndarray:

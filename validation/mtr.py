@@ -197,7 +197,7 @@ def blade_case(output_dir: Path, full: bool = False) -> CaseResult:
     rpm = np.linspace(low, high, int(points) if full else max(4, int(points) // 2))
     frequencies, fan_labels = blade_fan(config, rpm, config.modes.count)
     spinning = rpm > 0
-    lag = np.array([row[list(lab).index("lag")] for row, lab in zip(frequencies, fan_labels)])
+    lag = np.array([min(f for f, label in zip(row, lab) if label == "lag") for row, lab in zip(frequencies, fan_labels)])
     # Stiff in-plane: the first lag frequency stays above 1/rev at every speed of the fan plot.
     checks.append(Check(case, "min over rpm of first lag /rev - 1", 0.0,
                         float(np.min(lag[spinning] / (rpm[spinning] / 60.0))) - 1.0, 0.0, criterion="at_least"))
