@@ -554,7 +554,8 @@ def section_inertia(
     h_ddot = np.zeros(shape + (4, 3, 6))
     h_ddot[..., 1:, :, 3:6] = np.einsum("...jkmn,...m->...jkn", D2, rate_ddot)
     t_dot = np.zeros(shape + (4, 3, 6))
-    t_dot[..., 1:, :, 3:6] = np.einsum("...jkmnp,...m,...n->...jkp", D3, rate_dot, rate_dot)
+    once = np.einsum("...jkmnp,...m->...jknp", D3, rate_dot)
+    t_dot[..., 1:, :, 3:6] = np.einsum("...jknp,...n->...jkp", once, rate_dot)
 
     omega = skew(frame.angular_velocity)
     transport = skew(frame.angular_acceleration) + omega @ omega
@@ -569,16 +570,22 @@ def section_inertia(
     weighted = np.einsum("...ij,...jk->...ik", mass_moments, accel)
 
     force = np.einsum("...ikm,...ik->...m", jac, weighted)
-    mass = np.einsum("...ij,...ikm,...jkn->...mn", mass_moments, jac, jac)
+
+    def weighted_gram(right: np.ndarray) -> np.ndarray:
+        # sum_ij mu_ij J_i^T right_j, contracted in two steps (mu first)
+        mixed = np.einsum("...ij,...jkn->...ikn", mass_moments, right)
+        return np.einsum("...ikm,...ikn->...mn", jac, mixed)
+
+    mass = weighted_gram(jac)
     rate_jac = 2.0 * np.einsum("...kl,...jln->...jkn", omega, jac) + 2.0 * h_dot
-    damping = np.einsum("...ij,...ikm,...jkn->...mn", mass_moments, jac, rate_jac)
+    damping = weighted_gram(rate_jac)
     position_jac = (
         np.einsum("...kl,...jln->...jkn", transport, jac)
         + 2.0 * np.einsum("...kl,...jln->...jkn", omega, h_dot)
         + h_ddot
         + t_dot
     )
-    stiffness = np.einsum("...ij,...ikm,...jkn->...mn", mass_moments, jac, position_jac)
+    stiffness = weighted_gram(position_jac)
     stiffness[..., 3:6, 3:6] += np.einsum("...ikmn,...ik->...mn", D2, weighted[..., 1:, :])
     return SectionForces(force, mass, damping, stiffness)
 

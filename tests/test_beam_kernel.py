@@ -1,0 +1,140 @@
+"""Taichi batched element assembly (kernels/beam.py) against the numpy reference (tiltti.beam)."""
+
+import numpy as np
+import pytest
+
+from test_beam import random_sections
+from tiltti.beam import (
+    FrameMotion,
+    beam_dof_map,
+    element_matrices,
+    gather,
+    gauss_rule,
+    n_beam_dofs,
+    reference_shape_table,
+    scatter_matrix,
+    scatter_vector,
+)
+
+
+def kernel_inputs(rng: np.random.Generator, n_cases: int, n_elements: int, cantilever: bool):
+    rule = gauss_rule()
+    sections = random_sections(rng, (n_cases, n_elements, rule.size))
+    lengths = rng.uniform(0.3, 1.0, (n_cases, n_elements))
+    frame = np.concatenate([rng.normal(size=(n_cases, 3)) * 4.0, rng.normal(size=(n_cases, 3)) * 2.0,
+                            rng.normal(size=(n_cases, 3)) * 5.0], axis=1)
+    root = rng.normal(size=(n_cases, n_elements, 3))
+    n = n_beam_dofs(n_elements, cantilever)
+    states = [rng.normal(size=(n_cases, n)) * 0.1 for _ in range(3)]
+    return dict(rule=rule, sections=sections, lengths=lengths, frame=frame, root=root,
+                states=states, dof_map=beam_dof_map(n_elements, cantilever), n=n)
+
+
+def numpy_reference(inputs):
+    frame = inputs["frame"]
+    motion = FrameMotion(angular_velocity=frame[:, None, 0:3], angular_acceleration=frame[:, None, 3:6],
+                         root_position=inputs["root"], origin_acceleration=frame[:, None, 6:9])
+    q, qd, qdd = (gather(s, inputs["dof_map"]) for s in inputs["states"])
+    return element_matrices(inputs["lengths"], inputs["sections"], motion, q, qd, qdd, inputs["rule"])
+
+
+def run_kernel(inputs):
+    from tiltti.kernels.beam import assemble_elements
+
+    rule = inputs["rule"]
+    force, tangents = assemble_elements(
+        inputs["lengths"], inputs["sections"].as_array(), inputs["frame"], inputs["root"],
+        np.stack(inputs["states"], axis=1), inputs["dof_map"], rule.points, rule.weights,
+        reference_shape_table(rule.points),
+    )
+    return force, tangents[:, :, 0], tangents[:, :, 1], tangents[:, :, 2]
+
+
+@pytest.mark.parametrize("cantilever", [True, False])
+def test_kernel_matches_numpy_reference(taichi_runtime, cantilever):
+    # Same equations, same quadrature, different summation order: agreement to 1e-12 of each
+    # array's largest entry (the rounding of sums of ~1e2 terms of mixed sign).
+    rng = np.random.default_rng(7)
+    inputs = kernel_inputs(rng, n_cases=3, n_elements=4, cantilever=cantilever)
+    reference = numpy_reference(inputs)
+    computed = run_kernel(inputs)
+    for name, ref, got in zip(reference._fields, reference, computed):
+        scale = np.abs(ref).max()
+        assert scale > 0, name
+        np.testing.assert_allclose(got, ref, rtol=0, atol=1e-12 * scale, err_msg=name)
+
+
+def test_banded_scatter_matches_dense_numpy_assembly(taichi_runtime):
+    from tiltti.kernels.beam import HALF_BANDWIDTH, scatter_banded
+
+    rng = np.random.default_rng(8)
+    inputs = kernel_inputs(rng, n_cases=2, n_elements=3, cantilever=True)
+    result = run_kernel(inputs)
+    force, tangents = result[0], np.stack(result[1:], axis=2)
+    n, dof_map = inputs["n"], inputs["dof_map"]
+    global_force, band = scatter_banded(force, tangents, dof_map, n)
+    for b in range(2):
+        np.testing.assert_allclose(global_force[b], scatter_vector(force[b], dof_map, n),
+                                   rtol=0, atol=1e-12 * np.abs(force).max())
+        for which in range(3):
+            dense = scatter_matrix(tangents[b, :, which], dof_map, n)
+            rebuilt = np.zeros((n, n))
+            for i in range(n):
+                for offset in range(-HALF_BANDWIDTH, HALF_BANDWIDTH + 1):
+                    if 0 <= i + offset < n:
+                        rebuilt[i, i + offset] = band[b, which, i, offset + HALF_BANDWIDTH]
+            # everything outside the band is zero in the dense assembly (half-bandwidth 14)
+            np.testing.assert_allclose(rebuilt, dense, rtol=0, atol=1e-12 * np.abs(dense).max())
+
+
+def test_rigid_body_inertia_func_matches_numpy(taichi_runtime):
+    # section_inertia with a full 4 x 4 mu (rigid body with a 3-D CG offset and a rotated
+    # inertia tensor), zero section angle, node-ordered DOFs: 1e-12 of each array's largest entry.
+    import taichi as ti
+
+    from tiltti.beam import NODE_DOF_TO_KINEMATIC, RigidBody, rigid_body_matrices
+    from tiltti.kernels import beam as kb
+
+    rng = np.random.default_rng(9)
+    rotation = np.linalg.qr(rng.normal(size=(3, 3)))[0]
+    body = RigidBody(mass=7.0, cg_offset=[0.4, -0.2, 0.1],
+                     inertia=rotation @ np.diag([1.0, 2.0, 2.5]) @ rotation.T)
+    frame = FrameMotion(rng.normal(size=3) * 3, rng.normal(size=3), rng.normal(size=3),
+                        rng.normal(size=3) * 5)
+    node_states = rng.normal(size=(3, 6)) * 0.2
+    reference = rigid_body_matrices(body, frame, *node_states)
+    to_kinematic = np.argsort(NODE_DOF_TO_KINEMATIC)
+    packed = np.concatenate([node_states[:, to_kinematic].reshape(-1), body.mass_moments().reshape(-1),
+                             frame.root_position, frame.angular_velocity, frame.angular_acceleration,
+                             frame.origin_acceleration])
+    out = np.zeros(6 + 3 * 36)
+
+    @ti.kernel
+    def evaluate(inp: ti.types.ndarray(dtype=ti.f64, ndim=1), res: ti.types.ndarray(dtype=ti.f64, ndim=1)):
+        z = kb.vec6(0.0)
+        zd = kb.vec6(0.0)
+        zdd = kb.vec6(0.0)
+        for k in ti.static(range(6)):
+            z[k] = inp[k]
+            zd[k] = inp[6 + k]
+            zdd[k] = inp[12 + k]
+        mu = kb.mat4(0.0)
+        for i in ti.static(range(4)):
+            for j in ti.static(range(4)):
+                mu[i, j] = inp[18 + 4 * i + j]
+        vectors = [kb.vec3(inp[34 + 3 * v], inp[35 + 3 * v], inp[36 + 3 * v]) for v in ti.static(range(4))]
+        f, m, c, k = kb.section_inertia(z, zd, zdd, mu, 0.0, vectors[0], vectors[1], vectors[2], vectors[3])
+        for i in ti.static(range(6)):
+            res[i] = f[i]
+            for j in ti.static(range(6)):
+                res[6 + 6 * i + j] = m[i, j]
+                res[42 + 6 * i + j] = c[i, j]
+                res[78 + 6 * i + j] = k[i, j]
+
+    with kb.compile_without_advanced_optimization():
+        evaluate(packed, out)
+    order = NODE_DOF_TO_KINEMATIC
+    got = [out[:6][order]] + [out[6 + 36 * w: 42 + 36 * w].reshape(6, 6)[np.ix_(order, order)]
+                              for w in range(3)]
+    for name, ref, value in zip(reference._fields, reference, got):
+        np.testing.assert_allclose(value, ref, rtol=0, atol=1e-12 * np.abs(ref).max(), err_msg=name)
