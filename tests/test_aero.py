@@ -377,3 +377,56 @@ def test_element_projection_of_undeformed_element_matches_section_loads():
     # rigid torsion phi = 1 everywhere: the integrated pitching moment
     torsion = np.einsum("eg,eg->e", weights, loads.moment_section)
     np.testing.assert_allclose(forces.force[:, 12:15].sum(-1), torsion, rtol=1e-12)
+
+
+def test_points_per_element_equal_shared_points():
+    # xi given per element ([E, G], as beam_aero_points makes them) must give what shared xi gives
+    rng = np.random.default_rng(13)
+    airfoil = shipped_airfoil("naca0012")
+    case = _element_case(rng, n_element=3)
+    q = rng.normal(scale=0.01, size=(3, 15))
+    shared = aero.element_aero_forces(airfoil, **case, q=q, q_dot=0 * q)
+    per_element = dict(case, xi=np.broadcast_to(case["xi"], (3, case["xi"].size)),
+                       weights=np.broadcast_to(case["weights"], (3, case["xi"].size)))
+    separate = aero.element_aero_forces(airfoil, **per_element, q=q, q_dot=0 * q)
+    np.testing.assert_allclose(separate.force, shared.force, rtol=1e-14, atol=1e-14 * np.abs(shared.force).max())
+    np.testing.assert_allclose(separate.stiffness, shared.stiffness, atol=1e-13 * np.abs(shared.stiffness).max())
+
+
+def test_beam_aero_points_split_panels_at_element_ends():
+    lengths = np.array([0.2, 0.3, 0.427])
+    points = aero.beam_aero_points(lengths, np.linspace(0.0, 0.927, 8), gauss_points=2)
+    nodes = np.concatenate([[0.0], np.cumsum(lengths)])
+    # every point lies in its element; weights integrate the covered length exactly
+    assert np.all((points.xi >= 0) & (points.xi <= 1))
+    np.testing.assert_allclose((points.weights * lengths[:, None]).sum(), 0.927, rtol=1e-14)
+    # a cubic over the span is integrated exactly (Gauss 2 points per piece, no piece straddles a node)
+    cubic = lambda s: 1 + s - 3 * s**2 + 2 * s**3  # noqa: E731
+    integral = (points.weights * lengths[:, None] * cubic(points.station)).sum()
+    exact = 0.927 + 0.927**2 / 2 - 0.927**3 + 0.927**4 / 2
+    assert integral == pytest.approx(exact, rel=1e-14)
+    np.testing.assert_allclose(points.station, nodes[:-1, None] + points.xi * lengths[:, None], atol=1e-15)
+    with pytest.raises(ValueError, match="panel edges"):
+        aero.beam_aero_points(lengths, [0.0, 2.0])
+
+
+def test_wing_generalized_forces_lift_and_fairings_off():
+    # undeformed wing of 6 elements, 7 strip panels, wind at alpha: the generalized forces of the
+    # rigid heave mode (w = 1 at every node) sum to the strip-theory lift q c S cl(alpha)
+    # resolved on z, and fairings off gives zero everywhere
+    airfoil = shipped_airfoil("naca0018")
+    lengths = np.full(6, 0.927 / 6)
+    points = aero.beam_aero_points(lengths, np.linspace(0.0, 0.927, 8), gauss_points=2)
+    V, alpha = 50.0, np.radians(4.0)
+    air = np.broadcast_to([0.0, -V * np.cos(alpha), V * np.sin(alpha)], points.xi.shape + (3,))
+    zero_q = np.zeros((6, 15))
+    common = (airfoil, lengths, points, np.zeros(points.xi.shape), 0.392, 0.0, np.zeros(3), np.zeros(3), air,
+              zero_q, zero_q, 1.225, 340.0)
+    forces = aero.wing_aero_forces(*common)
+    cl, cd, _ = airfoil.coefficients(alpha, V / 340.0)
+    q_area = 0.5 * 1.225 * V**2 * 0.392 * 0.927
+    heave = forces.force[:, [8, 10]].sum()
+    # element ends are shared nodes: the heave mode has w1 = w2 = 1 on every element
+    assert heave == pytest.approx(q_area * (cl * np.cos(alpha) + cd * np.sin(alpha)), rel=1e-13)
+    off = aero.wing_aero_forces(*common, fairings_on=False)
+    assert np.all(off.force == 0) and np.all(off.stiffness == 0) and np.all(off.damping == 0)

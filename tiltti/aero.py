@@ -21,6 +21,7 @@ where ``F`` is a lift factor (Prandtl tip loss, or 1).
 
 from __future__ import annotations
 
+import dataclasses
 import tomllib
 from dataclasses import dataclass
 from pathlib import Path
@@ -289,13 +290,7 @@ class RotorAeroDescription:
 
     def with_planform(self, tip_sweep: float) -> "RotorAeroDescription":
         """The same rotor with another tip sweep (0: straight blade)."""
-        return _replace(self, tip_sweep=float(tip_sweep))
-
-
-def _replace(obj, **changes):
-    import dataclasses
-
-    return dataclasses.replace(obj, **changes)
+        return dataclasses.replace(self, tip_sweep=float(tip_sweep))
 
 
 def _require(source: str, field: str, value, ok: bool, allowed: str) -> None:
@@ -764,11 +759,16 @@ def element_aero_forces(
     density, speed_of_sound, lift_factor:
         Broadcast to ``[..., G]``.
     """
-    from tiltti.beam import section_triad, shape_matrix
+    from tiltti.beam import (N_ELEMENT_DOFS, N_SECTION_COORDS, reference_shape_table, section_triad,
+                             shape_length_scaling, shape_matrix)
 
     length = np.asarray(length, dtype=np.float64)
     xi = np.asarray(xi, dtype=np.float64)
-    shape_full = shape_matrix(xi.reshape(-1) if xi.ndim == 1 else xi[(0,) * (xi.ndim - 1)], length)
+    if xi.ndim == 1:  # the same points on every element
+        shape_full = shape_matrix(xi, length)
+    else:  # points per element, [..., G]
+        table = reference_shape_table(xi.reshape(-1)).reshape(xi.shape + (N_SECTION_COORDS, N_ELEMENT_DOFS))
+        shape_full = table * shape_length_scaling(length)[..., None, :, :]
     s6 = shape_full[..., :6, :]  # [..., G, 6, 15]
     z = np.einsum("...gka,...a->...gk", s6, q)
     z_dot = np.einsum("...gka,...a->...gk", s6, q_dot)
@@ -842,3 +842,88 @@ def element_aero_forces(
     section = np.stack([f_y, f_z, moment_x], -1)
     return ElementAeroForces(force, stiffness, damping, section, position, generalized[..., 0:3],
                              moment_x[..., None] * normal, alpha)
+
+
+def element_aero_resultant(forces: ElementAeroForces, length, weights) -> tuple[np.ndarray, np.ndarray]:
+    """Resultant force and moment about the frame origin of element loads, ``([..., 3], [..., 3])``:
+    ``F = sum_g w_g L f_g``, ``M_O = sum_g w_g L (r_g x f_g + m_g)`` (frame components; the parent
+    DOFs of a blade receive ``V^T F + W^T M_O``, docs/coupled_model_design.md)."""
+    w = np.asarray(weights, dtype=np.float64) * np.asarray(length, dtype=np.float64)[..., None]
+    force = np.einsum("...g,...gi->...i", w, forces.force_frame)
+    moment = np.einsum("...g,...gi->...i", w, np.cross(forces.position, forces.force_frame) + forces.moment_frame)
+    return force, moment
+
+
+@dataclass(frozen=True)
+class BeamAeroPoints:
+    """Aerodynamic Gauss points grouped by beam element, ``[E, P]`` (zero weight = padding).
+
+    ``xi``: element coordinate in [0, 1]; ``weights``: fraction of the element length each point
+    integrates (sum over a fully covered element = 1); ``station``: span position from the beam
+    root (m).
+    """
+
+    xi: np.ndarray
+    weights: np.ndarray
+    station: np.ndarray
+
+
+def beam_aero_points(element_lengths, panel_edges_m, gauss_points: int = 3) -> BeamAeroPoints:
+    """Gauss points of the aerodynamic panels, split at element ends and grouped by element.
+
+    Every panel (between consecutive ``panel_edges_m``, blade or wing stations from the beam root)
+    is cut at the element ends inside it, and each piece gets ``gauss_points`` Gauss-Legendre
+    points, so the quadrature never straddles an element boundary. Outside the first and last
+    edge there is no aerodynamic load (root cutout).
+    """
+    lengths = np.asarray(element_lengths, dtype=np.float64)
+    nodes = np.concatenate([[0.0], np.cumsum(lengths)])
+    edges = np.asarray(panel_edges_m, dtype=np.float64)
+    if edges.ndim != 1 or edges.size < 2 or np.any(np.diff(edges) <= 0) or edges[0] < -1e-12 \
+            or edges[-1] > nodes[-1] * (1 + 1e-12):
+        raise ValueError(f"aerodynamic panel edges {edges}: allowed increasing stations within [0, {nodes[-1]:g}] m")
+    inner = nodes[(nodes > edges[0]) & (nodes < edges[-1])]
+    cuts = np.unique(np.concatenate([edges, inner]))
+    x, w = np.polynomial.legendre.leggauss(gauss_points)
+    per_element: list[list[tuple[float, float]]] = [[] for _ in lengths]
+    for left, right in zip(cuts[:-1], cuts[1:]):
+        element = int(np.clip(np.searchsorted(nodes, 0.5 * (left + right)) - 1, 0, lengths.size - 1))
+        for xg, wg in zip(x, w):
+            station = 0.5 * (left + right) + 0.5 * (right - left) * xg
+            per_element[element].append((station, 0.5 * (right - left) * wg))
+    width = max(1, max(len(p) for p in per_element))
+    xi = np.zeros((lengths.size, width))
+    weights = np.zeros_like(xi)
+    station = np.zeros_like(xi)
+    for e, points in enumerate(per_element):
+        for k, (s, wk) in enumerate(points):
+            xi[e, k] = (s - nodes[e]) / lengths[e]
+            weights[e, k] = wk / lengths[e]
+            station[e, k] = s
+        for k in range(len(points), width):  # padding: a point at the element start, no weight
+            station[e, k] = nodes[e]
+    return BeamAeroPoints(xi, weights, station)
+
+
+def wing_aero_forces(airfoil, element_lengths, points: BeamAeroPoints, section_angle, chord, ac_offset,
+                     frame_angular_velocity, frame_origin_velocity, air_velocity, q_elements, q_dot_elements,
+                     density, speed_of_sound, fairings_on: bool = True) -> ElementAeroForces:
+    """Strip-theory generalized forces on the wing elements (section velocity from the wing's own
+    motion through ``q_dot`` and the frame); with the fairings off the wing carries no aerodynamic
+    load (physics brief), so every output load and tangent is zero.
+
+    Shapes: ``q_elements``, ``q_dot_elements`` ``[..., E, 15]``; ``air_velocity`` ``[..., E, P, 3]``
+    in the wing beam frame (e.g. the tunnel wind ``(0, -V, 0)``); ``section_angle``, ``chord``,
+    ``ac_offset`` ``[E, P]``. Element roots lie along the wing frame x axis from its origin.
+    """
+    lengths = np.asarray(element_lengths, dtype=np.float64)
+    starts = np.concatenate([[0.0], np.cumsum(lengths)[:-1]])
+    root = np.stack([starts, 0 * starts, 0 * starts], -1)
+    forces = element_aero_forces(airfoil, lengths, points.xi, points.weights, section_angle, chord, ac_offset, root,
+                                 np.asarray(frame_angular_velocity)[..., None, :],
+                                 np.asarray(frame_origin_velocity)[..., None, :], air_velocity, q_elements,
+                                 q_dot_elements, density, speed_of_sound)
+    if fairings_on:
+        return forces
+    return ElementAeroForces(*(np.zeros_like(getattr(forces, f.name)) if f.name != "alpha" else forces.alpha
+                               for f in dataclasses.fields(ElementAeroForces)))

@@ -265,21 +265,15 @@ def elastic_blade_aero_points(element_lengths, section_table, aero_start_m: floa
     """Gauss points on the part of each element outboard of ``aero_start_m`` (blade station).
 
     Each element is one aerodynamic panel (the MTR-class blade: four panels between the root
-    cutout and the tip, the inboard flexure elements carry no lift).
+    cutout and the tip, the inboard flexure elements carry no lift); see
+    :func:`tiltti.aero.beam_aero_points`.
     """
-    lengths = np.asarray(element_lengths, dtype=np.float64)
-    starts = np.concatenate([[0.0], np.cumsum(lengths)[:-1]])
-    ends = starts + lengths
-    covered_start = np.clip(aero_start_m, starts, ends)
-    fraction = (ends - covered_start) / lengths
-    x, w = np.polynomial.legendre.leggauss(gauss_points)
-    offset = (covered_start - starts) / lengths
-    xi = offset[:, None] + fraction[:, None] * 0.5 * (1.0 + x)[None, :]
-    weights = fraction[:, None] * 0.5 * w[None, :]
-    stations = starts[:, None] + xi * lengths[:, None]
-    pretwist = np.interp(stations, section_table.station_m, section_table.pretwist)
-    chord = np.interp(stations, section_table.station_m, section_table.chord)
-    return ElasticBladeAero(xi, weights, pretwist, chord)
+    nodes = np.concatenate([[0.0], np.cumsum(np.asarray(element_lengths, dtype=np.float64))])
+    edges = np.concatenate([[aero_start_m], nodes[nodes > aero_start_m]])
+    points = aero.beam_aero_points(element_lengths, edges, gauss_points)
+    pretwist = np.interp(points.station, section_table.station_m, section_table.pretwist)
+    chord = np.interp(points.station, section_table.station_m, section_table.chord)
+    return ElasticBladeAero(points.xi, points.weights, pretwist, chord)
 
 
 def _elastic_rotor_state(config, mesh_for_pitch, points, airfoil, description, omega, airspeed, collective, induced,
