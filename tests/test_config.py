@@ -154,7 +154,9 @@ def test_load_reports_the_file_name(tmp_path):
 @pytest.mark.parametrize("name", ["mtr_wing", "mtr_blade"])
 def test_builtin_models_load_and_every_number_says_what_it_rests_on(name):
     path = builtin_model_path(name)
-    assert load_configuration(path).name
+    config = load_configuration(path)
+    assert config.name
+    assert configuration_from_dict(configuration_to_dict(config)) == config
     lines = path.read_text().splitlines()
     for i, line in enumerate(lines):
         key, sep, value = line.partition("=")
