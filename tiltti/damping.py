@@ -433,7 +433,9 @@ def _cumulative_sum(x: np.ndarray, theta: np.ndarray) -> np.ndarray:
     n_sig, n = x.shape
     csum = np.empty((n_sig, n + 1), complex)
     csum[:, 0] = 0.0
-    np.cumsum(x * _phasor(theta, n), axis=1, out=csum[:, 1:])
+    demodulated = _phasor(theta, n)
+    demodulated *= x  # in place: no complex copy of x
+    np.cumsum(demodulated, axis=1, out=csum[:, 1:])
     return csum
 
 
