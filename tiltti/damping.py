@@ -923,15 +923,15 @@ def identify_damping(data: Any, time_dim: str = "time", *, method: str = "moving
     lead_dims = tuple(d for d in data.dims if d != time_dim)
     values = data.transpose(*lead_dims, time_dim).values
     try:
+        i0, i1 = _window_samples(values.shape[-1], dt, t0, s.window)
+        band = s.band_for(i1 - i0, dt)
         if method == "moving_block":
             est = moving_block(values, dt, s, start_time=t0, workers=workers)
             results = {name: getattr(est, name) for name in _RESULT_ATTRS if hasattr(est, name)}
             flag = est.quality_flag
         elif method == "matrix_pencil":
-            band = s.band_for(values.shape[-1], dt)
             mp = matrix_pencil(values, dt, n_modes=1, band=band, start_time=t0, window=s.window,
                                errors=s.errors, workers=workers)
-            i0, i1 = _window_samples(values.shape[-1], dt, t0, s.window)
             results = {"frequency_hz": mp.frequency_hz[..., 0], "damping_ratio": mp.damping_ratio[..., 0],
                        "decay_rate": mp.decay_rate[..., 0], "r_squared": mp.r_squared,
                        "cycles_used": mp.frequency_hz[..., 0] * (i1 - i0) * dt}
@@ -949,7 +949,7 @@ def identify_damping(data: Any, time_dim: str = "time", *, method: str = "moving
         "flag_meanings": " ".join(FLAG_MEANINGS[b] for b in bits)})
     attrs = {"method": method, "time_dim": time_dim, "sampling_step_s": dt,
              "source_variable": str(data.name) if data.name is not None else "none",
-             "search_band_hz": list(s.band_for(values.shape[-1], dt)), **s.as_attrs()}
+             "search_band_hz": list(band), **s.as_attrs()}
     if method == "moving_block":
         attrs["reference"] = ("Hammond & Doggett 1975 (NASA SP-415); Bousman & Winkler 1981 (AIAA 81-0653); "
                               "exact image and offset removal, tiltti.damping")
