@@ -309,7 +309,9 @@ def _elastic_rotor_state(config, mesh_for_pitch, points, airfoil, description, o
         applied = scatter_vector(loads.force, dof_map, mesh.n_dofs)
         structure = assemble_beam(mesh, frame, q, applied=applied)
         tangent = structure.stiffness - scatter_matrix(loads.stiffness, dof_map, mesh.n_dofs)
-        step = np.linalg.solve(tangent, -structure.force)
+        step = np.linalg.solve(tangent, -structure.force) if np.all(np.isfinite(tangent)) else np.full(q.shape, np.nan)
+        if not np.all(np.isfinite(step)):
+            return q, np.nan, np.nan, False
         q = q + step
         if np.max(np.abs(step)) <= tolerance * (1.0 + np.max(np.abs(q))):
             converged = True
@@ -369,16 +371,20 @@ def elastic_freewheel_trim(
         q_state = None
 
         def residual(unknowns, q_start):
-            q, thrust, torque, ok = _elastic_rotor_state(config, mesh_for_pitch, points, airfoil, description, omega,
-                                                         speed, unknowns[0], unknowns[1], q_start)
+            with np.errstate(over="ignore", invalid="ignore"):  # a diverging state is flagged below
+                q, thrust, torque, ok = _elastic_rotor_state(config, mesh_for_pitch, points, airfoil, description,
+                                                             omega, speed, unknowns[0], unknowns[1], q_start)
             momentum = momentum_thrust(unknowns[1], speed, 0.0, description.density, description.disk_area)
             return np.array([torque / q_scale, (thrust - momentum) / t_scale]), q, thrust, torque, ok
 
         ok_state = False
         for iteration in range(1, max_iterations + 1):
-            r, q_state, thrust, torque, ok_state = residual(x, q_state)
+            r, q_next, thrust, torque, ok_state = residual(x, q_state)
             iterations[k] = iteration
-            if ok_state and np.all(np.abs(r) <= tolerance):
+            if not (ok_state and np.all(np.isfinite(r))):
+                break  # no steady state here (e.g. no freewheeling state): flagged, not converged
+            q_state = q_next
+            if np.all(np.abs(r) <= tolerance):
                 break
             steps = np.array([1e-7, 1e-7 * omega * rotor.radius_m])
             jacobian = np.zeros((2, 2))
@@ -386,12 +392,15 @@ def elastic_freewheel_trim(
                 probe = x.copy()
                 probe[j] += steps[j]
                 jacobian[:, j] = (residual(probe, q_state)[0] - r) / steps[j]
+            if not np.all(np.isfinite(jacobian)) or np.linalg.det(jacobian) == 0.0:
+                ok_state = False
+                break
             delta = np.clip(-np.linalg.solve(jacobian, r), [-0.1, -0.05 * omega * rotor.radius_m],
                             [0.1, 0.05 * omega * rotor.radius_m])
             x = x + delta
         out["collective"][k], out["induced"][k] = x
         out["thrust"][k], out["torque"][k] = thrust, torque
-        deflection[k] = q_state
+        deflection[k] = np.nan if q_state is None else q_state
         residuals[k] = r
         converged[k] = ok_state and bool(np.all(np.abs(r) <= tolerance))
     momentum_valid = (out["thrust"] >= 0.0) | (airspeed + 2.0 * out["induced"] >= 0.0)

@@ -3,8 +3,11 @@
 CONFIG is a rotor aerodynamic description (``tiltti/data/models/mtr_rotor_aero.toml`` is the
 MTR-class rotor, with its straight and swept-tip planforms); the configuration of
 ``tiltti.config`` does not yet carry twist, planform and airfoil. Every planform in the file is
-trimmed (rigid blades, uniform inflow, axial flow) for every airspeed in one batch; the table is
-printed and the collective plotted (PNG). Airspeeds without a freewheeling state (at low speed the
+trimmed (rigid blades, uniform inflow, axial flow) for every airspeed in one batch; with
+``--blade BLADE.toml`` (a ``tiltti.config`` file with ``[rotor]`` and ``[blade]``, e.g. the built-in
+``mtr_blade.toml``) the elastic straight blade is trimmed too, on its steady deflected state (its
+own pretwist and chord; airfoil, root cutout and air from CONFIG). The table is printed and the
+collective plotted (PNG). Airspeeds without a freewheeling state (at low speed the
 profile torque exceeds what the wind can supply) are printed as ``none``.
 """
 
@@ -24,6 +27,9 @@ def add_parser(subparsers) -> argparse.ArgumentParser:
     parser.add_argument("--rpm", type=float, default=None, help="rotor speed (default: the file's)")
     parser.add_argument("--plot", default="trim_collective.png", help="PNG to write ('' for none)")
     parser.add_argument("--backend", choices=("numpy", "taichi"), default="taichi")
+    parser.add_argument("--blade", default=None,
+                        help="also trim the elastic straight blade of this configuration TOML (e.g. the "
+                             "built-in mtr_blade.toml) on its steady deflected state")
     parser.set_defaults(func=run)
     return parser
 
@@ -42,12 +48,13 @@ def trim_planforms(description, planforms, airfoil, airspeed, rotor_speed, backe
 def format_table(airspeed_kt, results) -> str:
     """Airspeed and collective (deg) per planform; ``none`` where no trim was found."""
     names = list(results)
-    lines = [f"{'airspeed_kt':>11}" + "".join(f"{name + '_deg':>16}" for name in names)]
+    widths = [max(16, len(name) + 6) for name in names]
+    lines = [f"{'airspeed_kt':>11}" + "".join(f"{name + '_deg':>{w}}" for name, w in zip(names, widths))]
     for k, speed in enumerate(airspeed_kt):
         cells = []
-        for name in names:
+        for name, w in zip(names, widths):
             r = results[name]
-            cells.append(f"{np.degrees(r.collective[k]):16.3f}" if r.converged[k] else f"{'none':>16}")
+            cells.append(f"{np.degrees(r.collective[k]):{w}.3f}" if r.converged[k] else f"{'none':>{w}}")
         lines.append(f"{speed:11.1f}" + "".join(cells))
     return "\n".join(lines)
 
@@ -92,6 +99,15 @@ def run(args) -> int:
     planforms = planforms or {"straight": 0.0}
     airfoil = shipped_airfoil(description.airfoil)
     results = trim_planforms(description, planforms, airfoil, airspeed, rotor_speed, args.backend)
+    if args.blade:
+        from tiltti.config import ConfigError, load_configuration
+
+        try:
+            blade = load_configuration(args.blade)
+        except (ConfigError, OSError) as error:
+            raise SystemExit(f"tiltti trim: --blade: {error}") from None
+        results["straight-elastic"] = trim.elastic_freewheel_trim(blade, description, airfoil, airspeed,
+                                                                  rotor_speed=rotor_speed)
     airspeed_kt = airspeed / trim.KNOT
     rpm = rotor_speed * 30.0 / np.pi
     print(f"{description.name}: freewheeling trim at {rpm:.0f} rpm, uniform inflow, axial flow")
