@@ -336,7 +336,7 @@ class RigidInertia:
     Attributes
     ----------
     mass:
-        kg, > 0.
+        kg, >= 0 (0 with a nonzero inertia: a spinning drive train seen only through its inertia).
     cg:
         Centre of mass relative to the frame origin, m.
     inertia:
@@ -348,8 +348,8 @@ class RigidInertia:
     inertia: np.ndarray = field(default_factory=lambda: np.zeros((3, 3)))
 
     def __post_init__(self) -> None:
-        if not (np.isfinite(self.mass) and self.mass > 0):
-            raise ValueError(f"RigidInertia.mass = {self.mass}: must be finite and > 0")
+        if not (np.isfinite(self.mass) and self.mass >= 0):
+            raise ValueError(f"RigidInertia.mass = {self.mass}: must be finite and >= 0")
         object.__setattr__(self, "cg", np.asarray(self.cg, dtype=float))
         object.__setattr__(self, "inertia", np.asarray(self.inertia, dtype=float))
 

@@ -1,0 +1,173 @@
+"""The coupled structure: Lagrange's equations, the pylon path, the gimbal closed form."""
+
+from __future__ import annotations
+
+import math
+
+import numpy as np
+import pytest
+
+from tiltti.beam import BeamMesh, RigidBody, assemble_beam, linearize_beam, uniform_mesh
+from tiltti.coupled import (
+    Controls,
+    CoupledStructure,
+    SwashplateExcitation,
+    kinetic_energy,
+    linearize,
+    rotation_z,
+    state_matrix,
+    structural_residual,
+)
+from tiltti.multibody import RigidInertia
+
+
+def _wing(elements=2, scale=1.0):
+    return uniform_mesh(0.927, elements, mass_per_length=10.0, flap_stiffness=2.1e4 * scale,
+                        lag_stiffness=8.5e4 * scale, torsion_stiffness=3.2e4 * scale,
+                        axial_stiffness=5e7 * scale, mass_radius_chordwise=0.1,
+                        mass_radius_thickness=0.025)
+
+
+def _blade(elements=1, mass=0.8, scale=1.0, radii=True):
+    # radii=False: a near line mass (radii 1e-4 m keep the torsion inertia, hence M, regular)
+    extra = (dict(mass_radius_chordwise=0.02, mass_radius_thickness=0.004, cg_offset=0.005)
+             if radii else dict(mass_radius_chordwise=1e-4, mass_radius_thickness=1e-4))
+    return uniform_mesh(0.65, elements, mass_per_length=mass, flap_stiffness=300.0 * scale,
+                        lag_stiffness=3000.0 * scale, torsion_stiffness=200.0 * scale,
+                        axial_stiffness=1e7 * scale, **extra)
+
+
+PYLON = RigidInertia(mass=60.0, cg=np.array([0.01, 0.05, -0.02]),
+                     inertia=np.array([[4.2, 0.1, 0.0], [0.1, 0.75, 0.05], [0.0, 0.05, 4.0]]))
+HUB = RigidInertia(mass=2.0, inertia=np.diag([0.01, 0.02, 0.01]))
+
+
+def _structure(**changes) -> CoupledStructure:
+    base = dict(wing_mesh=_wing(), pylon=PYLON, blade_mesh=_blade(), hub=HUB, sweep=0.1,
+                wing_pylon_angle=-0.05, hub_ahead_of_tip=0.27, gimbal_stiffness=400.0,
+                gimbal_damping=0.0, delta3=0.26, drive_inertia=0.05, hub_radius=0.074,
+                precone=0.03, freewheeling=True, rotor_speed=110.0)
+    base.update(changes)
+    return CoupledStructure(**base)
+
+
+def test_residual_is_lagrange_equations_of_the_kinetic_energy():
+    # R(q, q', q'') - R(q, 0, 0) must equal d/dt dT/dq' - dT/dq for a freewheeling rotor with
+    # nothing prescribed (then the inertial force vanishes at zero rates). T is computed from
+    # velocities alone (kinetic_energy), an independent path to the accelerations and resultants
+    # of the residual. Derivatives by central differences (q-step 1e-6, time step 1e-4), whose
+    # truncation and round-off leave ~1e-7 of the inertial force scale: tolerance 1e-5.
+    structure = _structure(gimbal_stiffness=0.0, delta3=0.3)
+    controls = Controls(collective=0.2, cyclic_cos=0.0, cyclic_sin=0.0)
+    n = structure.layout.n_dofs
+    rng = np.random.default_rng(5)
+    q = rng.normal(size=n) * 0.01
+    q_dot = rng.normal(size=n) * 0.3
+    q_ddot = rng.normal(size=n) * 2.0
+    azimuth = structure.layout.azimuth
+    q[azimuth], q_dot[azimuth] = 0.4, 110.0
+
+    def T(qq, qd):
+        return kinetic_energy(structure, controls, qq, qd, 0.0)
+
+    def momentum(qq, qd, h=1e-6):
+        out = np.empty(n)
+        for j in range(n):
+            e = np.zeros(n)
+            e[j] = h * max(1.0, abs(qd[j]))
+            out[j] = (T(qq, qd + e) - T(qq, qd - e)) / (2 * e[j])
+        return out
+
+    dt = 1e-4
+    path = lambda s: (q + s * q_dot + 0.5 * s * s * q_ddot, q_dot + s * q_ddot)  # noqa: E731
+    momentum_rate = (momentum(*path(dt)) - momentum(*path(-dt))) / (2 * dt)
+    gradient = np.empty(n)
+    for j in range(n):
+        e = np.zeros(n)
+        e[j] = 1e-6
+        gradient[j] = (T(q + e, q_dot) - T(q - e, q_dot)) / 2e-6
+    lagrange = momentum_rate - gradient
+    inertial = (structural_residual(structure, controls, q, q_dot, q_ddot, 0.0)
+                - structural_residual(structure, controls, q, np.zeros(n), np.zeros(n), 0.0))
+    scale = np.abs(inertial).max()
+    np.testing.assert_allclose(inertial, lagrange, rtol=0, atol=1e-5 * scale)
+
+
+def test_pylon_on_the_chain_matches_the_beam_rigid_body():
+    # With a massless rotor (blade and hub masses 1e-9 of the pylon's) the coupled wing modes
+    # are those of the wing with the pylon as a tiltti.beam.RigidBody on the tip, whose inertia
+    # is turned by (wing-pylon angle - sweep) into the wing frame: two independent code paths.
+    tiny = 1e-9
+    structure = _structure(
+        wing_mesh=_wing(elements=1), blade_mesh=_blade(mass=60.0 * tiny, radii=False),
+        hub=RigidInertia(mass=60.0 * tiny, inertia=np.eye(3) * tiny),
+        drive_inertia=0.0, freewheeling=False, rotor_speed=0.0, gimbal_stiffness=1e3,
+        delta3=0.0,
+    )
+    controls = Controls()
+    n = structure.layout.n_dofs
+    zero = np.zeros(n)
+    system = linearize(lambda q, qd, qdd: structural_residual(structure, controls, q, qd, qdd, 0.0),
+                       zero, zero, zero)
+    eig = np.linalg.eigvals(state_matrix(system))
+    coupled = np.sort(np.abs(eig.imag[eig.imag > 0]))[:4]
+
+    turn = rotation_z(structure.wing_pylon_angle - structure.sweep)
+    body = RigidBody(mass=PYLON.mass, cg_offset=turn @ PYLON.cg,
+                     inertia=turn @ PYLON.inertia @ turn.T)
+    wing = structure.wing_mesh
+    mesh = BeamMesh(wing.element_lengths, wing.sections, wing.rule, True,
+                    bodies=((wing.n_elements, body),))
+    from tiltti.beam import FrameMotion
+    ref = linearize_beam(mesh, FrameMotion())
+    w2 = np.linalg.eigvals(np.linalg.solve(ref.mass, ref.stiffness))
+    reference = np.sort(np.sqrt(w2.real))[:4]
+    # the massless rotor perturbs the wing modes by ~1e-9 relatively; FD truncation ~1e-10
+    np.testing.assert_allclose(coupled, reference, rtol=1e-7)
+
+
+def test_gimbal_frequencies_in_vacuum_match_the_closed_form():
+    # Stiff wing and blades (frequencies ~1e3 x the gimbal's), line-mass blades, no precone, no
+    # delta-3, constant speed: the disk obeys I_d b'' +- I_p W b' + K b = 0 in the nonrotating
+    # frame, so omega = sqrt(a^2 + K/I_d) -+ a with a = I_p W / (2 I_d) = W (flat rotor:
+    # I_p = 2 I_d), i.e. (nu -+ 1) W with nu = sqrt(1 + K/(I_d W^2)) the rotating gimbal frequency.
+    speed, spring = 110.0, 400.0
+    mass, hub_radius, length = 0.8, 0.074, 0.65
+    structure = _structure(
+        wing_mesh=_wing(elements=1, scale=1e6), blade_mesh=_blade(mass=mass, scale=1e6, radii=False),
+        hub=RigidInertia(mass=2.0), drive_inertia=0.0, precone=0.0, delta3=0.0,
+        freewheeling=False, rotor_speed=speed, gimbal_stiffness=spring, hub_radius=hub_radius,
+    )
+    controls = Controls()
+    n = structure.layout.n_dofs
+    zero = np.zeros(n)
+    system = linearize(lambda q, qd, qdd: structural_residual(structure, controls, q, qd, qdd, 0.3),
+                       zero, zero, zero)
+    eig = np.linalg.eigvals(state_matrix(system))
+    frequencies = np.abs(eig.imag[eig.imag > 0])
+    polar = 3 * mass * ((hub_radius + length) ** 3 - hub_radius**3) / 3.0
+    diametral = 0.5 * polar
+    a = polar * speed / (2 * diametral)
+    root = math.sqrt(a * a + spring / diametral)
+    for expected in (root - a, root + a):
+        nearest = frequencies[np.argmin(np.abs(frequencies - expected))]
+        # residual elastic coupling ~ (gimbal / wing or blade frequency)^2 ~ 1e-6
+        assert abs(nearest - expected) <= 2e-5 * expected, (nearest, expected)
+
+
+def test_swashplate_excitation_is_smooth_and_differentiates():
+    exc = SwashplateExcitation("cyclic_sin", amplitude_rad=0.09, frequency_hz=5.0, start_s=0.1,
+                               cycles=4)
+    times = np.linspace(0.0, 1.2, 2401)
+    values = np.array([exc.evaluate(t) for t in times])
+    assert values[0, 0] == 0.0 and values[-1, 0] == 0.0
+    assert np.max(np.abs(values[:, 0])) == pytest.approx(0.09, rel=1e-3)
+    dt = 1e-6
+    for t in (0.13, 0.3, 0.85, 0.89):
+        v_p, v_m = exc.evaluate(t + dt), exc.evaluate(t - dt)
+        assert (v_p[0] - v_m[0]) / (2 * dt) == pytest.approx(exc.evaluate(t)[1], rel=1e-6, abs=1e-9)
+        assert (v_p[1] - v_m[1]) / (2 * dt) == pytest.approx(exc.evaluate(t)[2], rel=1e-5, abs=1e-6)
+    # continuity of rate and acceleration at the start and end of the tapers
+    for edge in (0.1, 0.1 + 4 / 5.0):
+        before, after = exc.evaluate(edge - 1e-9), exc.evaluate(edge + 1e-9)
+        assert abs(before[1] - after[1]) < 1e-6 and abs(before[2] - after[2]) < 1e-4

@@ -1,0 +1,620 @@
+"""The coupled wing–pylon–gimbal–rotor structure (numpy reference), docs/coupled_model_design.md.
+
+Generalized coordinates (one configuration)::
+
+    q = [wing (9 N_w), beta_x, beta_z, psi (freewheeling only), blade 0 (9 N_b), blade 1, ...]
+
+The wing is a cantilever of :mod:`tiltti.beam` elements in the wing frame ``W`` (the tunnel frame
+turned about the vertical by the sweep). Its tip node carries, through a kinematic chain of
+:mod:`tiltti.multibody`, the pylon (frame ``P``: the rotor keeps facing the wind whatever the
+sweep; the wing–pylon angle turns the shaft ``+y_P`` about ``+z``), a constant-velocity gimbal
+(tilt ``exp([beta_x e_x + beta_z e_z])``, frame ``H``), the rotor azimuth ``psi`` (frame ``S``)
+and, per blade, its azimuth offset, hub radius, precone and root pitch (frame ``B_k``: ``x``
+radial, ``y`` lead, ``z`` thrust = ``+y_P``). The drive train spins with ``psi`` about the
+untilted shaft. Blade ``k`` sits at ``psi_k = psi + 2 pi k / N``; ``psi = 0`` points blade 0 up
+(``+z_P``, the helicopter-mode tail after conversion) and ``psi`` increases in the right-hand
+sense about the shaft.
+
+Root pitch of blade k (swashplate plus pitch–flap coupling)::
+
+    theta_k = theta_0(t) + theta_1c(t) cos psi_k + theta_1s(t) sin psi_k - tan(delta_3) beta_k
+    beta_k  = beta_z sin psi_k - beta_x cos psi_k        (gimbal tilt seen as flap of blade k)
+
+The residual is Lagrange's equations of the second kind: beam elements in moving frames for the
+blade DOFs (:func:`tiltti.beam.assemble_beam` with the chain's frame motion) and, for the chain
+coordinates, the inertial resultants of every carried body through eq. (3) of
+:mod:`tiltti.multibody`.
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass, field
+
+import numpy as np
+
+from tiltti.beam import (
+    BeamMesh,
+    FrameMotion,
+    assemble_beam,
+    gather,
+    node_dofs,
+    section_triad,
+    shape_matrix,
+)
+from tiltti.multibody import (
+    Joint,
+    LinearCoordinate,
+    LinkMotion,
+    RigidInertia,
+    chain_motion,
+    generalized_force,
+    rigid_body_resultants,
+    rotation_about,
+)
+
+X_AXIS, Y_AXIS, Z_AXIS = np.eye(3)
+#: Blade 0 axes at psi = 0 in the spinning hub frame S: x = z_S (up), y = x_S (lead), z = y_S.
+BLADE_AXES_AT_ZERO_AZIMUTH = np.array([[0.0, 1.0, 0.0], [0.0, 0.0, 1.0], [1.0, 0.0, 0.0]])
+
+
+# ---------------------------------------------------------------------------------------------
+# Controls
+# ---------------------------------------------------------------------------------------------
+
+
+@dataclass(frozen=True)
+class SwashplateExcitation:
+    """Sinusoidal swashplate oscillation on one control, with half-cycle cosine tapers.
+
+    ``delta(t) = amplitude w(tau) sin(2 pi f tau)``, ``tau = t - start_s`` on ``[0, cycles/f]``,
+    zero outside; ``w`` rises as ``(1 - cos(2 pi f tau))/2`` over the first half cycle and falls
+    likewise over the last, so pitch, pitch rate and pitch acceleration stay continuous (an
+    abrupt start would put an impulse into the pitch acceleration).
+
+    Attributes
+    ----------
+    control:
+        ``"collective"``, ``"cyclic_cos"`` (theta_1c) or ``"cyclic_sin"`` (theta_1s).
+    amplitude_rad, frequency_hz, start_s, cycles:
+        The oscillation.
+    """
+
+    control: str
+    amplitude_rad: float
+    frequency_hz: float
+    start_s: float = 0.0
+    cycles: float = 10.0
+
+    def __post_init__(self) -> None:
+        if self.control not in CONTROL_NAMES:
+            raise ValueError(f"SwashplateExcitation.control = {self.control!r}: must be one of {CONTROL_NAMES}")
+        if not self.frequency_hz > 0:
+            raise ValueError(f"SwashplateExcitation.frequency_hz = {self.frequency_hz}: must be > 0")
+        if not self.cycles >= 1:
+            raise ValueError(f"SwashplateExcitation.cycles = {self.cycles}: must be >= 1")
+
+    def evaluate(self, time: float) -> tuple[float, float, float]:
+        """Value, rate and acceleration at ``time``."""
+        w = 2.0 * math.pi * self.frequency_hz
+        tau = time - self.start_s
+        duration = self.cycles / self.frequency_hz
+        if tau <= 0.0 or tau >= duration:
+            return 0.0, 0.0, 0.0
+        half = 0.5 / self.frequency_hz
+        if tau < half:
+            env, env_d, env_dd = 0.5 * (1 - math.cos(w * tau)), 0.5 * w * math.sin(w * tau), 0.5 * w * w * math.cos(w * tau)
+        elif tau > duration - half:
+            u = duration - tau
+            env, env_d, env_dd = 0.5 * (1 - math.cos(w * u)), -0.5 * w * math.sin(w * u), 0.5 * w * w * math.cos(w * u)
+        else:
+            env, env_d, env_dd = 1.0, 0.0, 0.0
+        s, c = math.sin(w * tau), math.cos(w * tau)
+        a = self.amplitude_rad
+        return (a * env * s, a * (env_d * s + env * w * c),
+                a * (env_dd * s + 2.0 * env_d * w * c - env * w * w * s))
+
+
+CONTROL_NAMES = ("collective", "cyclic_cos", "cyclic_sin")
+
+
+@dataclass(frozen=True)
+class Controls:
+    """Swashplate settings: collective and cyclic pitch (rad) plus an optional excitation."""
+
+    collective: float = 0.0
+    cyclic_cos: float = 0.0
+    cyclic_sin: float = 0.0
+    excitation: SwashplateExcitation | None = None
+
+    def evaluate(self, time: float) -> np.ndarray:
+        """``[[theta_0, theta_1c, theta_1s], rates, accelerations]`` at ``time``: (3, 3)."""
+        out = np.zeros((3, 3))
+        out[0] = [self.collective, self.cyclic_cos, self.cyclic_sin]
+        if self.excitation is not None:
+            column = CONTROL_NAMES.index(self.excitation.control)
+            out[:, column] += self.excitation.evaluate(time)
+        return out
+
+
+# ---------------------------------------------------------------------------------------------
+# Structure description and DOF layout
+# ---------------------------------------------------------------------------------------------
+
+
+@dataclass(frozen=True)
+class CoupledStructure:
+    """Everything the coupled structural residual needs, in SI units and radians.
+
+    Attributes
+    ----------
+    wing_mesh:
+        Cantilever wing in the wing frame (no pylon body on it: the pylon rides on the chain).
+    wing_damping:
+        Structural damping matrix on the wing DOFs (Caughey), or ``None``.
+    sweep, wing_pylon_angle:
+        rad (forward sweep positive; positive wing–pylon angle turns the shaft toward the root).
+    pylon:
+        Pylon mass properties in the pylon frame ``P`` (x spanwise, y shaft, z up), about the tip.
+    hub_ahead_of_tip:
+        Gimbal centre ahead of the tip node along the shaft, m.
+    gimbal_stiffness, gimbal_damping:
+        N m/rad and N m s/rad, on each tilt axis.
+    delta3:
+        Pitch–flap coupling angle, rad.
+    hub:
+        Hub (rotating, tilting) mass properties in ``S`` about the gimbal centre.
+    drive_inertia:
+        Drive-train polar inertia about the shaft (spins with psi, does not tilt), kg m^2.
+    blade_mesh:
+        One blade, cantilevered at the hub radius; section angle = pretwist (pitch is a joint).
+    blades:
+        Number of blades (>= 3 for the multiblade transform).
+    hub_radius, precone:
+        m and rad.
+    freewheeling:
+        psi is a DOF (zero shaft torque) if true, else ``psi = psi0 + rotor_speed t``.
+    rotor_speed:
+        rad/s (the prescribed speed when not freewheeling).
+    """
+
+    wing_mesh: BeamMesh
+    pylon: RigidInertia
+    blade_mesh: BeamMesh
+    hub: RigidInertia
+    wing_damping: np.ndarray | None = None
+    sweep: float = 0.0
+    wing_pylon_angle: float = 0.0
+    hub_ahead_of_tip: float = 0.0
+    gimbal_stiffness: float = 0.0
+    gimbal_damping: float = 0.0
+    delta3: float = 0.0
+    drive_inertia: float = 0.0
+    blades: int = 3
+    hub_radius: float = 0.0
+    precone: float = 0.0
+    freewheeling: bool = True
+    rotor_speed: float = 0.0
+
+    def __post_init__(self) -> None:
+        if self.blades < 3:
+            raise ValueError(f"CoupledStructure.blades = {self.blades}: must be >= 3")
+        for name in ("gimbal_stiffness", "gimbal_damping", "drive_inertia", "hub_radius"):
+            if not getattr(self, name) >= 0:
+                raise ValueError(f"CoupledStructure.{name} = {getattr(self, name)}: must be >= 0")
+        if self.wing_damping is not None and self.wing_damping.shape != (self.wing_mesh.n_dofs,) * 2:
+            raise ValueError(
+                f"CoupledStructure.wing_damping: shape {self.wing_damping.shape} must be "
+                f"({self.wing_mesh.n_dofs}, {self.wing_mesh.n_dofs})"
+            )
+
+    @property
+    def layout(self) -> CoupledLayout:
+        return CoupledLayout.of(self)
+
+
+@dataclass(frozen=True)
+class CoupledLayout:
+    """Where each part of the model sits in the global DOF vector.
+
+    Attributes
+    ----------
+    n_dofs:
+        Total.
+    wing:
+        Slice of the wing DOFs.
+    gimbal:
+        Indices of beta_x, beta_z.
+    azimuth:
+        Index of psi, or -1 at constant rotor speed.
+    blades:
+        Slice of each blade's DOFs.
+    parent:
+        Global index of each of the nine chain coordinates ``[tip u, v, v', w, w', phi, beta_x,
+        beta_z, psi]`` (-1: not a DOF).
+    """
+
+    n_dofs: int
+    wing: slice
+    gimbal: tuple[int, int]
+    azimuth: int
+    blades: tuple[slice, ...]
+    parent: np.ndarray = field(repr=False)
+
+    @classmethod
+    def of(cls, structure: CoupledStructure) -> CoupledLayout:
+        n_w = structure.wing_mesh.n_dofs
+        gimbal = (n_w, n_w + 1)
+        azimuth = n_w + 2 if structure.freewheeling else -1
+        start = n_w + (3 if structure.freewheeling else 2)
+        n_b = structure.blade_mesh.n_dofs
+        blades = tuple(slice(start + k * n_b, start + (k + 1) * n_b) for k in range(structure.blades))
+        tip = node_dofs(structure.wing_mesh.n_elements, structure.wing_mesh.n_elements,
+                        structure.wing_mesh.cantilever)
+        parent = np.concatenate([tip, gimbal, [azimuth]]).astype(int)
+        return cls(start + structure.blades * n_b, slice(0, n_w), gimbal, azimuth, blades, parent)
+
+
+# Indices of the chain coordinates in the parent vector q_p.
+TIP_U, TIP_V, TIP_VP, TIP_W, TIP_WP, TIP_PHI, GIMBAL_X, GIMBAL_Z, AZIMUTH = range(9)
+
+
+@dataclass(frozen=True)
+class PitchCoordinate:
+    """Root pitch of blade ``k`` as a joint coordinate (module docstring), with its derivatives.
+
+    ``s = A + B cos psi_k + C sin psi_k + K_p (beta_x cos psi_k - beta_z sin psi_k)`` with
+    ``(A, B, C)`` = (theta_0, theta_1c, theta_1s)(t) and ``K_p = tan(delta_3)``. psi is the DOF
+    ``AZIMUTH`` when freewheeling, else ``psi0 + rotor_speed t``.
+    """
+
+    blade: int
+    blades: int
+    controls: Controls
+    pitch_flap: float
+    freewheeling: bool
+    rotor_speed: float = 0.0
+    azimuth0: float = 0.0
+
+    def evaluate(self, q, q_dot, q_ddot, time):
+        ctrl = self.controls.evaluate(time)
+        (a, b, c), (a_t, b_t, c_t), (a_tt, b_tt, c_tt) = ctrl
+        kp = self.pitch_flap
+        bx, bz = q[GIMBAL_X], q[GIMBAL_Z]
+        offset = 2.0 * math.pi * self.blade / self.blades
+        n = q.shape[0]
+        grad = np.zeros(n, dtype=np.result_type(q, float))
+        if self.freewheeling:
+            psi, psi_dot, psi_ddot = q[AZIMUTH] + offset, q_dot[AZIMUTH], q_ddot[AZIMUTH]
+        else:
+            psi = self.azimuth0 + self.rotor_speed * time + offset
+            psi_dot, psi_ddot = self.rotor_speed, 0.0
+        cs, sn = np.cos(psi), np.sin(psi)
+        value = a + b * cs + c * sn + kp * (bx * cs - bz * sn)
+        # d/dpsi and d2/dpsi2 of the whole expression, and the mixed beta-psi terms
+        d_psi = -b * sn + c * cs - kp * (bx * sn + bz * cs)
+        d_psi2 = -b * cs - c * sn - kp * (bx * cs - bz * sn)
+        grad[GIMBAL_X], grad[GIMBAL_Z] = kp * cs, -kp * sn
+        beta_rate = q_dot[GIMBAL_X] * kp * cs - q_dot[GIMBAL_Z] * kp * sn
+        beta_accel = q_ddot[GIMBAL_X] * kp * cs - q_ddot[GIMBAL_Z] * kp * sn
+        mixed = -kp * (q_dot[GIMBAL_X] * sn + q_dot[GIMBAL_Z] * cs)  # d/dpsi of beta_rate
+        control_rate = a_t + b_t * cs + c_t * sn
+        control_rate_psi = -b_t * sn + c_t * cs
+        rate = beta_rate + control_rate + d_psi * psi_dot
+        accel = (beta_accel + a_tt + b_tt * cs + c_tt * sn + 2.0 * control_rate_psi * psi_dot
+                 + 2.0 * mixed * psi_dot + d_psi2 * psi_dot**2 + d_psi * psi_ddot)
+        if self.freewheeling:
+            grad[AZIMUTH] = d_psi
+        return value, rate, accel, grad
+
+
+# ---------------------------------------------------------------------------------------------
+# Kinematic chain of the coupled model
+# ---------------------------------------------------------------------------------------------
+
+
+def rotation_z(angle: float) -> np.ndarray:
+    """Right-hand rotation about z."""
+    return rotation_about(Z_AXIS, angle)
+
+
+def hub_chain(structure: CoupledStructure) -> dict[str, list[Joint]]:
+    """Joint lists (over the nine chain coordinates) from the tunnel frame to every carried frame.
+
+    Returns
+    -------
+    dict
+        ``"tip_to_pylon"``: ends at ``P``; ``"pylon_to_spin"``: from ``P`` to ``S`` (gimbal,
+        azimuth); ``"drive"``: from ``P``, the drive train; ``"blade k"``: from ``S`` to ``B_k``.
+    """
+    mesh = structure.wing_mesh
+    span = float(mesh.node_positions()[-1])
+    tip_to_pylon = [
+        Joint("fixed", orientation=rotation_z(structure.sweep)),
+        Joint("translation", axis=X_AXIS, offset=np.array([span, 0.0, 0.0]),
+              coordinate=LinearCoordinate((TIP_U,))),
+        Joint("translation", axis=Y_AXIS, coordinate=LinearCoordinate((TIP_V,))),
+        Joint("translation", axis=Z_AXIS, coordinate=LinearCoordinate((TIP_W,))),
+        # tip rotation Rz(v') Ry(-w') Rx(phi): the beam's tip triad to first order in the slopes
+        Joint("rotation", axis=Z_AXIS, coordinate=LinearCoordinate((TIP_VP,))),
+        Joint("rotation", axis=Y_AXIS, coordinate=LinearCoordinate((TIP_WP,), (-1.0,))),
+        Joint("rotation", axis=X_AXIS, coordinate=LinearCoordinate((TIP_PHI,))),
+        Joint("fixed", orientation=rotation_z(structure.wing_pylon_angle - structure.sweep)),
+    ]
+    spin_coordinate = (LinearCoordinate((AZIMUTH,)) if structure.freewheeling
+                       else LinearCoordinate(rate=structure.rotor_speed))
+    pylon_to_spin = [
+        Joint("tilt", offset=np.array([0.0, structure.hub_ahead_of_tip, 0.0]),
+              tilt_axes=(X_AXIS, Z_AXIS),
+              tilt_coordinates=(LinearCoordinate((GIMBAL_X,)), LinearCoordinate((GIMBAL_Z,)))),
+        Joint("rotation", axis=Y_AXIS, coordinate=spin_coordinate),
+    ]
+    drive = [Joint("rotation", axis=Y_AXIS, coordinate=spin_coordinate)]
+    return {"tip_to_pylon": tip_to_pylon, "pylon_to_spin": pylon_to_spin, "drive": drive}
+
+
+def blade_joints(structure: CoupledStructure, blade: int, controls: Controls) -> list[Joint]:
+    """From the spinning hub frame ``S`` to blade ``blade``'s frame (azimuth, hub radius, cone, pitch)."""
+    azimuth = rotation_about(Y_AXIS, 2.0 * math.pi * blade / structure.blades)
+    pitch = PitchCoordinate(
+        blade=blade, blades=structure.blades, controls=controls,
+        pitch_flap=math.tan(structure.delta3), freewheeling=structure.freewheeling,
+        rotor_speed=structure.rotor_speed,
+    )
+    return [
+        Joint("fixed", orientation=azimuth @ BLADE_AXES_AT_ZERO_AZIMUTH),
+        Joint("fixed", offset=np.array([structure.hub_radius, 0.0, 0.0]),
+              orientation=rotation_about(Y_AXIS, -structure.precone)),
+        Joint("rotation", axis=X_AXIS, coordinate=pitch),
+    ]
+
+
+def frame_motion_of(link: LinkMotion) -> FrameMotion:
+    """The beam-element frame motion of a link (vectors in the link's components)."""
+    return FrameMotion(
+        angular_velocity=link.angular_velocity,
+        angular_acceleration=link.angular_acceleration,
+        root_position=np.zeros(3),
+        origin_acceleration=link.origin_acceleration,
+    )
+
+
+# ---------------------------------------------------------------------------------------------
+# Inertial resultants of a flexible beam in a moving frame
+# ---------------------------------------------------------------------------------------------
+
+
+def beam_inertial_resultants(
+    mesh: BeamMesh, frame: FrameMotion, q: np.ndarray, q_dot: np.ndarray, q_ddot: np.ndarray
+) -> tuple[np.ndarray, np.ndarray]:
+    """``F = int a dm`` and ``M_O = int r x a dm`` of a beam (and its rigid bodies), frame components.
+
+    Material points follow eq. (1) of :mod:`tiltti.beam`: ``r = sum_i b_i P_i`` over the basis
+    ``(1, xi, eta, zeta)`` with ``P_0`` the reference point and ``P_1..3`` the section triad, and
+    ``a = sum_j b_j A_j`` with ``A_j`` from eq. (2) there; with the section's second moments
+    ``mu``: ``F = sum_j mu_0j A_j`` and ``M_O = sum_ij mu_ij P_i x A_j``, integrated by the mesh's
+    Gauss rule. Bodies on nodes use the node triad at zero section angle.
+    """
+    lengths = mesh.element_lengths
+    rule = mesh.rule
+    dof_map = mesh.dof_map
+    shape = shape_matrix(rule.points, lengths)  # (E, G, 10, 15)
+    coords = [np.einsum("egka,ea->egk", shape, gather(v, dof_map))[..., :6]
+              for v in (q, q_dot, q_ddot)]
+    starts = mesh.node_positions()[:-1]
+    along = starts[:, None] + rule.points[None, :] * lengths[:, None]
+    reference = frame.root_position + along[..., None] * X_AXIS
+    force, moment = _section_resultants(coords, mesh.sections.mass_moments(),
+                                        mesh.sections.section_angle, reference, frame)
+    weights = rule.weights[None, :] * lengths[:, None]
+    total_force = np.einsum("eg,egk->k", weights, force)
+    total_moment = np.einsum("eg,egk->k", weights, moment)
+    nodes = mesh.node_positions()
+    for node, body in mesh.bodies:
+        dofs = node_dofs(node, mesh.n_elements, mesh.cantilever)
+        pick = lambda v: np.where(dofs >= 0, np.concatenate([v, [0.0]])[dofs], 0.0)  # noqa: E731
+        # node order [u, v, v', w, w', phi] -> kinematic (u, v, w, v', w', phi)
+        kin = [pick(v)[[0, 1, 3, 2, 4, 5]] for v in (q, q_dot, q_ddot)]
+        f, m = _section_resultants(kin, body.mass_moments(), 0.0,
+                                   frame.root_position + nodes[node] * X_AXIS, frame)
+        total_force += f
+        total_moment += m
+    return total_force, total_moment
+
+
+def _section_resultants(coords, mass_moments, angle, reference, frame: FrameMotion):
+    """Per-section ``(sum_j mu_0j A_j, sum_ij mu_ij P_i x A_j)`` (eqs. (1)-(2) of tiltti.beam)."""
+    z, z_dot, z_ddot = coords
+    triad, D, D2, _ = section_triad(z[..., 3:6], angle)
+    positions = np.concatenate([(reference + z[..., 0:3])[..., None, :], triad], axis=-2)
+    rate, rate_ddot = z_dot[..., 3:6], z_ddot[..., 3:6]
+    velocity = np.concatenate([z_dot[..., None, 0:3],
+                               np.einsum("...jkm,...m->...jk", D, rate)], axis=-2)
+    accel = np.concatenate([
+        z_ddot[..., None, 0:3],
+        np.einsum("...jkm,...m->...jk", D, rate_ddot)
+        + np.einsum("...jkmn,...m,...n->...jk", D2, rate, rate),
+    ], axis=-2)
+    omega = frame.angular_velocity
+    alpha = frame.angular_acceleration
+    accel = (accel + np.cross(alpha, positions) + np.cross(omega, np.cross(omega, positions))
+             + 2.0 * np.cross(omega, velocity))
+    accel[..., 0, :] += frame.origin_acceleration
+    force = np.einsum("...j,...jk->...k", mass_moments[..., 0, :], accel)
+    moment = np.einsum("...ij,...ijk->...k", mass_moments,
+                       np.cross(positions[..., :, None, :], accel[..., None, :, :]))
+    return force, moment
+
+
+# ---------------------------------------------------------------------------------------------
+# Residual
+# ---------------------------------------------------------------------------------------------
+
+
+def _parent_vectors(layout: CoupledLayout, vectors):
+    out = []
+    for v in vectors:
+        padded = np.concatenate([v, [0.0]])
+        out.append(np.where(layout.parent >= 0, padded[layout.parent], 0.0))
+    return out
+
+
+def structural_residual(
+    structure: CoupledStructure,
+    controls: Controls,
+    q: np.ndarray,
+    q_dot: np.ndarray,
+    q_ddot: np.ndarray,
+    time: float,
+) -> np.ndarray:
+    """Inertial + elastic + structural-damping generalized forces of the coupled model (n,).
+
+    ``R(q, q_dot, q_ddot, t) = 0`` is the equation of motion in vacuum with zero shaft torque
+    (freewheeling) or prescribed speed.
+    """
+    layout = structure.layout
+    q, q_dot, q_ddot = (np.asarray(v, dtype=float) for v in (q, q_dot, q_ddot))
+    if q.shape != (layout.n_dofs,):
+        raise ValueError(f"q: shape {q.shape} must be ({layout.n_dofs},)")
+    residual = np.zeros(layout.n_dofs)
+    wing = layout.wing
+    residual[wing] = assemble_beam(structure.wing_mesh, FrameMotion(), q[wing], q_dot[wing],
+                                   q_ddot[wing]).force
+    if structure.wing_damping is not None:
+        residual[wing] += structure.wing_damping @ q_dot[wing]
+
+    qp, qp_dot, qp_ddot = _parent_vectors(layout, (q, q_dot, q_ddot))
+    chains = hub_chain(structure)
+    pylon = chain_motion(chains["tip_to_pylon"], qp, qp_dot, qp_ddot, time)[-1]
+    parent_force = generalized_force(pylon, *rigid_body_resultants(structure.pylon, pylon))
+    spin = chain_motion(chains["pylon_to_spin"], qp, qp_dot, qp_ddot, time, base=pylon)[-1]
+    parent_force += generalized_force(spin, *rigid_body_resultants(structure.hub, spin))
+    if structure.drive_inertia > 0.0:
+        drive = chain_motion(chains["drive"], qp, qp_dot, qp_ddot, time, base=pylon)[-1]
+        disk = RigidInertia(mass=0.0, inertia=np.diag([0.0, structure.drive_inertia, 0.0]))
+        parent_force += generalized_force(drive, *rigid_body_resultants(disk, drive))
+    for k, blade in enumerate(layout.blades):
+        link = chain_motion(blade_joints(structure, k, controls), qp, qp_dot, qp_ddot, time,
+                            base=spin)[-1]
+        frame = frame_motion_of(link)
+        residual[blade] += assemble_beam(structure.blade_mesh, frame, q[blade], q_dot[blade],
+                                         q_ddot[blade]).force
+        parent_force += generalized_force(
+            link, *beam_inertial_resultants(structure.blade_mesh, frame, q[blade], q_dot[blade],
+                                            q_ddot[blade]))
+    gx, gz = layout.gimbal
+    residual[gx] += structure.gimbal_stiffness * q[gx] + structure.gimbal_damping * q_dot[gx]
+    residual[gz] += structure.gimbal_stiffness * q[gz] + structure.gimbal_damping * q_dot[gz]
+    keep = layout.parent >= 0
+    np.add.at(residual, layout.parent[keep], parent_force[keep])
+    return residual
+
+
+# ---------------------------------------------------------------------------------------------
+# Linearization (numpy reference: central differences of the residual)
+# ---------------------------------------------------------------------------------------------
+
+
+@dataclass(frozen=True)
+class LinearizedSystem:
+    """``M dq'' + C dq' + K dq = 0`` about a reference motion at one instant."""
+
+    mass: np.ndarray
+    damping: np.ndarray
+    stiffness: np.ndarray
+
+
+def linearize(residual, q, q_dot, q_ddot, position_step: float = 1e-6) -> LinearizedSystem:
+    """Jacobians of ``residual(q, q_dot, q_ddot)`` by central differences.
+
+    The residual of a mechanical system is affine in ``q_ddot`` and quadratic in ``q_dot``
+    (Lagrange's equations), so central differences are exact there for any step: unit steps
+    keep round-off down. In ``q`` the step is ``position_step`` (1 + |q_j|), truncation
+    O(step^2).
+    """
+    n = q.shape[0]
+    mats = []
+    for slot, base_step in enumerate((position_step, 1.0, 1.0)):
+        cols = np.empty((n, n))
+        for j in range(n):
+            args_p = [q.copy(), q_dot.copy(), q_ddot.copy()]
+            args_m = [q.copy(), q_dot.copy(), q_ddot.copy()]
+            step = base_step * (1.0 + abs(args_p[slot][j])) if slot == 0 else base_step
+            args_p[slot][j] += step
+            args_m[slot][j] -= step
+            cols[:, j] = (residual(*args_p) - residual(*args_m)) / (2.0 * step)
+        mats.append(cols)
+    return LinearizedSystem(mass=mats[2], damping=mats[1], stiffness=mats[0])
+
+
+def state_matrix(system: LinearizedSystem) -> np.ndarray:
+    """First-order form ``x' = A x`` with ``x = [dq, dq']``."""
+    n = system.mass.shape[0]
+    inverse_mass_k = np.linalg.solve(system.mass, system.stiffness)
+    inverse_mass_c = np.linalg.solve(system.mass, system.damping)
+    return np.block([[np.zeros((n, n)), np.eye(n)], [-inverse_mass_k, -inverse_mass_c]])
+
+
+# ---------------------------------------------------------------------------------------------
+# Kinetic energy (an independent path: velocities only; tests check Lagrange's equations on it)
+# ---------------------------------------------------------------------------------------------
+
+
+def _beam_kinetic_energy(mesh: BeamMesh, link: LinkMotion, q, q_dot) -> float:
+    """``T = 1/2 sum_ij mu_ij V_i . V_j`` integrated over the beam (plus its node bodies)."""
+    lengths, rule, dof_map = mesh.element_lengths, mesh.rule, mesh.dof_map
+    shape = shape_matrix(rule.points, lengths)
+    z = np.einsum("egka,ea->egk", shape, gather(q, dof_map))[..., :6]
+    z_dot = np.einsum("egka,ea->egk", shape, gather(q_dot, dof_map))[..., :6]
+    starts = mesh.node_positions()[:-1]
+    reference = (starts[:, None] + rule.points[None, :] * lengths[:, None])[..., None] * X_AXIS
+    weights = rule.weights[None, :] * lengths[:, None]
+    energy = np.einsum("eg,eg->", weights, _section_kinetic_energy(
+        z, z_dot, mesh.sections.mass_moments(), mesh.sections.section_angle, reference, link))
+    nodes = mesh.node_positions()
+    for node, body in mesh.bodies:
+        dofs = node_dofs(node, mesh.n_elements, mesh.cantilever)
+        pick = lambda v: np.where(dofs >= 0, np.concatenate([v, [0.0]])[dofs], 0.0)  # noqa: E731
+        kin = [pick(v)[[0, 1, 3, 2, 4, 5]] for v in (q, q_dot)]
+        energy += _section_kinetic_energy(kin[0], kin[1], body.mass_moments(), 0.0,
+                                          nodes[node] * X_AXIS, link)
+    return float(energy)
+
+
+def _section_kinetic_energy(z, z_dot, mass_moments, angle, reference, link: LinkMotion):
+    triad, D, _, _ = section_triad(z[..., 3:6], angle)
+    positions = np.concatenate([(reference + z[..., 0:3])[..., None, :], triad], axis=-2)
+    velocity = np.concatenate([z_dot[..., None, 0:3],
+                               np.einsum("...jkm,...m->...jk", D, z_dot[..., 3:6])], axis=-2)
+    velocity = velocity + np.cross(link.angular_velocity, positions)
+    velocity[..., 0, :] += link.origin_velocity
+    return 0.5 * np.einsum("...ij,...ik,...jk->...", mass_moments, velocity, velocity)
+
+
+def _rigid_kinetic_energy(body: RigidInertia, link: LinkMotion) -> float:
+    w = link.angular_velocity
+    vc = link.origin_velocity + np.cross(w, body.cg)
+    return 0.5 * body.mass * vc @ vc + 0.5 * w @ body.inertia @ w
+
+
+def kinetic_energy(structure: CoupledStructure, controls: Controls, q, q_dot, time: float) -> float:
+    """Kinetic energy of the whole coupled model (J): wing, pylon, hub, drive, blades."""
+    layout = structure.layout
+    zero = np.zeros_like(q)
+    wing = layout.wing
+    rest = chain_motion([Joint("fixed")], np.zeros(9), np.zeros(9), np.zeros(9))[0]
+    energy = _beam_kinetic_energy(structure.wing_mesh, rest, q[wing], q_dot[wing])
+    qp, qp_dot, qp_ddot = _parent_vectors(layout, (q, q_dot, zero))
+    chains = hub_chain(structure)
+    pylon = chain_motion(chains["tip_to_pylon"], qp, qp_dot, qp_ddot, time)[-1]
+    energy += _rigid_kinetic_energy(structure.pylon, pylon)
+    spin = chain_motion(chains["pylon_to_spin"], qp, qp_dot, qp_ddot, time, base=pylon)[-1]
+    energy += _rigid_kinetic_energy(structure.hub, spin)
+    if structure.drive_inertia > 0.0:
+        drive = chain_motion(chains["drive"], qp, qp_dot, qp_ddot, time, base=pylon)[-1]
+        energy += 0.5 * structure.drive_inertia * drive.angular_velocity[1] ** 2
+    for k, blade in enumerate(layout.blades):
+        link = chain_motion(blade_joints(structure, k, controls), qp, qp_dot, qp_ddot, time,
+                            base=spin)[-1]
+        energy += _beam_kinetic_energy(structure.blade_mesh, link, q[blade], q_dot[blade])
+    return energy
