@@ -209,3 +209,11 @@ def test_elastic_trim_converges_and_tends_to_rigid_trim_as_blade_stiffens():
     # the baseline elastic blade needs a visibly different collective (torsion under the
     # propeller moment and the aerodynamic moment): the elastic trim is not the rigid one
     assert np.all(np.abs(elastic.collective - rigid_trim.collective) > 10 * differences[0])
+
+
+def test_elastic_trim_flags_hover_as_no_freewheeling_state():
+    # as for the rigid rotor (test_no_freewheeling_state_at_zero_airspeed): no state, flagged
+    blade, description, _ = _mtr_blade_and_equivalent_rigid_rotor()
+    result = trim.elastic_freewheel_trim(blade, description, shipped_airfoil(description.airfoil), np.array([0.0]),
+                                         max_iterations=10)
+    assert not result.converged[0]
