@@ -12,6 +12,7 @@ from __future__ import annotations
 
 import argparse
 import time
+import timeit
 
 import numpy as np
 
@@ -22,12 +23,8 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
 
 
 def _best_time(function, repeats: int) -> float:
-    best = np.inf
-    for _ in range(repeats):
-        start = time.perf_counter()
-        function()
-        best = min(best, time.perf_counter() - start)
-    return best
+    """Best of ``repeats`` single calls (s)."""
+    return min(timeit.repeat(function, number=1, repeat=repeats))
 
 
 def run(args) -> int:
