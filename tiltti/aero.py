@@ -177,8 +177,10 @@ def section_load_jacobian(airfoil, w, chord, ac_offset, density, speed_of_sound,
     speed = np.sqrt(wy * wy + wz * wz)
     alpha = np.arctan2(wz, -wy)
     coefficients, c_alpha, c_mach = airfoil_lookup(airfoil, alpha, speed / speed_of_sound)
-    lift_factor = np.asarray(lift_factor, dtype=np.float64)
-    scale = np.array([1.0, 0.0, 0.0])[..., :] * (lift_factor[..., None] - 1.0) + 1.0
+    # the lift factor multiplies cl (and its slopes) only
+    lift_factor = np.asarray(lift_factor, dtype=np.float64)[..., None]
+    scale = np.concatenate([np.broadcast_to(lift_factor, coefficients[..., :1].shape),
+                            np.ones(coefficients[..., 1:].shape)], -1)
     coefficients, c_alpha, c_mach = coefficients * scale, c_alpha * scale, c_mach * scale
     cl, cd, cm = coefficients[..., 0], coefficients[..., 1], coefficients[..., 2]
     k = 0.5 * density * chord
@@ -566,7 +568,7 @@ def rigid_rotor_loads(description, airfoil, stations, kinematics, rotor_speed, s
     """Blade-element loads of a rigid rotor: section loads at every point, integrated.
 
     ``section_backend``: ``None`` for :func:`section_loads` (numpy), or a callable with the same
-    signature returning ``(force, moment)`` (``tiltti.aero_taichi``-style; see ``kernels.aero``).
+    arguments returning ``(force, moment)``, e.g. :func:`taichi_section_backend` (the Taichi kernel).
     """
     args = (kinematics.air_velocity, kinematics.section_velocity, kinematics.orientation,
             kinematics.angular_velocity_x, np.broadcast_to(stations.chord, kinematics.angular_velocity_x.shape),
