@@ -40,7 +40,11 @@ class BatchRunner(Protocol):
     ``run_batch`` must give each case a result that depends on its configuration only (not on the
     other cases of the batch, nor on the batch size), catch the failure of a single case (status
     ``"diverged"`` for a non-finite or runaway state, ``"failed"`` for a solver failure), keep that
-    case's history up to the failure (NaN after it) and carry on with the others.
+    case's history up to the failure (NaN after it) and carry on with the others. Every case of
+    an ensemble has the same ``time`` and ``channel`` coordinates (pad a shorter record with NaN).
+    A runner that uses kernels calls ``tiltti.runtime.ensure_taichi()`` itself; on Dask,
+    ``tiltti.ensembles.distributed.TaichiPerWorker`` has initialised Taichi in the worker already.
+    The runner is built once per process, so it may keep compiled kernels between batches.
     """
 
     def load_base(self, reference: str, directory: Path) -> Any:
