@@ -228,14 +228,17 @@ def batch_is_finished(path: Path, ensemble: PreparedEnsemble, batch: Batch) -> b
 class ProgressBar:
     """A progress line on a text stream: cases done, cases per second, time left.
 
-    Nothing is shown during the first ``delay_s`` seconds (short runs stay quiet). On a terminal
+    Nothing is shown during the first ``delay_s`` seconds (short runs stay quiet), nor ever
+    when ``enabled`` is false. On a terminal
     the line is redrawn in place (at most every ``0.2 s``); elsewhere (logs) a new line is written
     at most every ``10 s``. Rates count only the cases run in this session (not those resumed).
     """
 
     def __init__(self, total: int, stream: TextIO | None = None, *, delay_s: float = 2.0,
-                 clock: Callable[[], float] = time.monotonic, width: int = 24):
+                 clock: Callable[[], float] = time.monotonic, width: int = 24,
+                 enabled: bool = True):
         self.total, self.stream, self.delay_s = total, stream or sys.stderr, delay_s
+        self.enabled = enabled
         self.clock, self.width = clock, width
         self.start = clock()
         self.skipped = self.done = 0
@@ -263,7 +266,7 @@ class ProgressBar:
         """Count ``cases`` just finished and redraw when due."""
         self.done += cases
         now = self.clock()
-        if now - self.start < self.delay_s:
+        if not self.enabled or now - self.start < self.delay_s:
             return
         if self.shown_at is None or now - self.shown_at >= self.interval_s:
             self._show()
@@ -335,13 +338,12 @@ def run_ensemble(spec: EnsembleSpec, runner: BatchRunner, output: str | Path, *,
     batches = plan_batches(len(ensemble.cases),
                            batch_size_for(spec.run, runner, len(ensemble.cases), batch_size))
     history = archive.history_line(action or f"run_ensemble {spec.source}")
-    bar = ProgressBar(len(ensemble.cases), stream) if progress else None
+    bar = ProgressBar(len(ensemble.cases), stream, enabled=progress)
     pending, skipped = [], []
     for batch in batches:
         if batch_is_finished(batch_dir / batch.file_name, ensemble, batch):
             skipped.append(batch.index)
-            if bar:
-                bar.skip(batch.size)
+            bar.skip(batch.size)
         else:
             configurations = [c.configuration for c in ensemble.cases[batch.start:batch.stop]]
             pending.append((batch, configurations))
@@ -352,11 +354,9 @@ def run_ensemble(spec: EnsembleSpec, runner: BatchRunner, output: str | Path, *,
             archive.write_netcdf(label_batch(raw, ensemble, batch, history),
                                  batch_dir / batch.file_name)
             ran.append(batch.index)
-            if bar:
-                bar.advance(batch.size)
+            bar.advance(batch.size)
     finally:
-        if bar:
-            bar.close()
+        bar.close()
     combined = archive.combine_batches(
         [archive.read_netcdf(batch_dir / batch.file_name) for batch in batches])
     combined.attrs = archive.global_attributes(spec.text, spec.source, ensemble.fingerprint,

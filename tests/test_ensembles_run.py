@@ -484,6 +484,12 @@ def test_progress_bar_redraws_in_place_on_a_terminal():
     bar.close()
     assert log.text.startswith("\rensemble [######..................] 1/4 cases  1.00 cases/s")
     assert log.text.count("\r") == 2 and log.text.endswith("0:00:00 left\n")
+    quiet = _Log()
+    disabled = ProgressBar(4, quiet, clock=clock, delay_s=0.0, enabled=False)
+    clock.now = 9.0
+    disabled.advance(4)
+    disabled.close()
+    assert quiet.text == ""
 
 
 def test_run_settings_reach_the_runner(tmp_path):
