@@ -14,6 +14,7 @@ BENCHMARK_MODULES: dict[str, str] = {
     "integrate": "tiltti.bench_integrate",
     "aero": "tiltti.bench_aero",
     "damping": "tiltti.bench_damping",
+    "assembly": "tiltti.bench_assembly",
 }
 
 
