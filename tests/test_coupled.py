@@ -171,3 +171,74 @@ def test_swashplate_excitation_is_smooth_and_differentiates():
     for edge in (0.1, 0.1 + 4 / 5.0):
         before, after = exc.evaluate(edge - 1e-9), exc.evaluate(edge + 1e-9)
         assert abs(before[1] - after[1]) < 1e-6 and abs(before[2] - after[2]) < 1e-4
+
+
+# ---------------------------------------------------------------------------------------------
+# Aerodynamics on the coupled model
+# ---------------------------------------------------------------------------------------------
+
+
+def _blade_on_stations(stations_m, mass=0.8, scale=1.0):
+    """A uniform blade whose nodes sit on the given stations (m from the blade root)."""
+    from tiltti.beam import SectionProperties, gauss_rule
+
+    lengths = np.diff(np.asarray(stations_m))
+    rule = gauss_rule()
+    full = lambda v: np.full((lengths.size, rule.size), float(v))  # noqa: E731
+    sections = SectionProperties(
+        mass_per_length=full(mass), flap_stiffness=full(300.0 * scale),
+        lag_stiffness=full(3000.0 * scale), torsion_stiffness=full(200.0 * scale),
+        axial_stiffness=full(1e7 * scale), cg_offset=full(0.0), tension_center_offset=full(0.0),
+        mass_radius_chordwise=full(0.02), mass_radius_thickness=full(0.004), section_angle=full(0.0))
+    return BeamMesh(lengths, sections, rule, True)
+
+
+def test_rotor_loads_match_the_rigid_blade_element_rotor():
+    # Undeflected blades in axial flow: the coupled model's generalized aerodynamic forces on the
+    # tip translation along the shaft (thrust) and on the azimuth (minus the shaft torque) must
+    # equal tiltti.aero's rigid blade-element rotor, an independent kinematic path, at the same
+    # Gauss points (blade nodes on the panel edges): agreement to round-off.
+    from tiltti.aero import beam_aero_points, blade_stations, load_rotor_aero, rigid_rotor_kinematics, rigid_rotor_loads
+    from tiltti.c81 import shipped_airfoil
+    from tiltti.config import builtin_model_path
+    from tiltti.coupled import CoupledAero, CoupledModel, aerodynamic_forces
+
+    description, _ = load_rotor_aero(builtin_model_path("mtr_rotor_aero"))
+    radius = description.radius
+    hub_radius = description.root_cutout * radius
+    edges_m = np.asarray(description.panel_edges) * radius - hub_radius
+    blade = _blade_on_stations(edges_m, scale=1e3)
+    points = beam_aero_points(blade.element_lengths, edges_m, description.gauss_points)
+    r_over_R = (points.station + hub_radius) / radius
+    twist = np.interp(r_over_R, description.twist_stations, description.twist)
+    airfoil = shipped_airfoil(description.airfoil)
+    wing = _wing(elements=1)
+    from tiltti.aero import beam_aero_points as wing_points_of
+    wing_points = wing_points_of(wing.element_lengths, [0.0, 0.927], 2)
+    speed, airspeed, collective, inflow = 110.0, 40.0, math.radians(40.0), 1.5
+    aero_model = CoupledAero(
+        blade_airfoil=airfoil, blade_points=points, blade_section_angle=twist,
+        blade_chord=np.full_like(twist, description.chord), blade_ac_offset=np.zeros_like(twist),
+        wing_airfoil=shipped_airfoil("naca0018"), wing_points=wing_points,
+        wing_section_angle=np.zeros_like(wing_points.xi), wing_chord=np.full_like(wing_points.xi, 0.392),
+        wing_ac_offset=np.zeros_like(wing_points.xi), wing_loads=False, airspeed=airspeed,
+        induced_velocity=inflow, density=description.density,
+        speed_of_sound=description.speed_of_sound)
+    structure = _structure(blade_mesh=blade, hub_radius=hub_radius, precone=0.0, sweep=0.0,
+                           wing_pylon_angle=0.0, wing_mesh=wing, delta3=0.0)
+    model = CoupledModel(structure, aero_model)
+    layout = structure.layout
+    q, q_dot = np.zeros(layout.n_dofs), np.zeros(layout.n_dofs)
+    q[layout.azimuth], q_dot[layout.azimuth] = 0.37, speed
+    forces = aerodynamic_forces(structure, aero_model, Controls(collective=collective), q, q_dot, 0.0)
+    from tiltti.beam import node_dofs
+    tip_v = node_dofs(wing.n_elements, wing.n_elements)[1]
+
+    stations = blade_stations(description)
+    kinematics = rigid_rotor_kinematics(description, stations, speed, airspeed, 0.0, inflow, collective)
+    loads = rigid_rotor_loads(description, airfoil, stations, kinematics, speed)
+    assert loads.thrust[0] > 10.0  # a loaded rotor, not a trivial comparison
+    np.testing.assert_allclose(forces[tip_v], loads.thrust[0], rtol=1e-10)
+    np.testing.assert_allclose(forces[layout.azimuth], -loads.torque[0], rtol=1e-10,
+                               atol=1e-12 * abs(loads.thrust[0]) * radius)
+    assert model.layout.n_dofs == layout.n_dofs

@@ -49,6 +49,8 @@ from tiltti.multibody import (
     RigidInertia,
     chain_motion,
     generalized_force,
+    rest_frame,
+    rigid_body_kinetic_energy,
     rigid_body_resultants,
     rotation_about,
 )
@@ -459,6 +461,30 @@ def _parent_vectors(layout: CoupledLayout, vectors):
     return out
 
 
+@dataclass(frozen=True)
+class ChainLinks:
+    """The moving frames of one evaluation: pylon, spinning hub, drive train, each blade root."""
+
+    pylon: LinkMotion
+    spin: LinkMotion
+    drive: LinkMotion
+    blades: tuple[LinkMotion, ...]
+
+
+def chain_links(structure: CoupledStructure, controls: Controls, qp, qp_dot, qp_ddot,
+                time: float) -> ChainLinks:
+    """Evaluate the kinematic chain on the nine parent coordinates (:class:`CoupledLayout`)."""
+    chains = hub_chain(structure)
+    pylon = chain_motion(chains["tip_to_pylon"], qp, qp_dot, qp_ddot, time)[-1]
+    spin = chain_motion(chains["pylon_to_spin"], qp, qp_dot, qp_ddot, time, base=pylon)[-1]
+    drive = chain_motion(chains["drive"], qp, qp_dot, qp_ddot, time, base=pylon)[-1]
+    blades = tuple(
+        chain_motion(blade_joints(structure, k, controls), qp, qp_dot, qp_ddot, time, base=spin)[-1]
+        for k in range(structure.blades)
+    )
+    return ChainLinks(pylon, spin, drive, blades)
+
+
 def structural_residual(
     structure: CoupledStructure,
     controls: Controls,
@@ -482,20 +508,13 @@ def structural_residual(
                                    q_ddot[wing]).force
     if structure.wing_damping is not None:
         residual[wing] += structure.wing_damping @ q_dot[wing]
-
-    qp, qp_dot, qp_ddot = _parent_vectors(layout, (q, q_dot, q_ddot))
-    chains = hub_chain(structure)
-    pylon = chain_motion(chains["tip_to_pylon"], qp, qp_dot, qp_ddot, time)[-1]
-    parent_force = generalized_force(pylon, *rigid_body_resultants(structure.pylon, pylon))
-    spin = chain_motion(chains["pylon_to_spin"], qp, qp_dot, qp_ddot, time, base=pylon)[-1]
-    parent_force += generalized_force(spin, *rigid_body_resultants(structure.hub, spin))
+    links = chain_links(structure, controls, *_parent_vectors(layout, (q, q_dot, q_ddot)), time)
+    parent_force = generalized_force(links.pylon, *rigid_body_resultants(structure.pylon, links.pylon))
+    parent_force += generalized_force(links.spin, *rigid_body_resultants(structure.hub, links.spin))
     if structure.drive_inertia > 0.0:
-        drive = chain_motion(chains["drive"], qp, qp_dot, qp_ddot, time, base=pylon)[-1]
         disk = RigidInertia(mass=0.0, inertia=np.diag([0.0, structure.drive_inertia, 0.0]))
-        parent_force += generalized_force(drive, *rigid_body_resultants(disk, drive))
-    for k, blade in enumerate(layout.blades):
-        link = chain_motion(blade_joints(structure, k, controls), qp, qp_dot, qp_ddot, time,
-                            base=spin)[-1]
+        parent_force += generalized_force(links.drive, *rigid_body_resultants(disk, links.drive))
+    for blade, link in zip(layout.blades, links.blades):
         frame = frame_motion_of(link)
         residual[blade] += assemble_beam(structure.blade_mesh, frame, q[blade], q_dot[blade],
                                          q_ddot[blade]).force
@@ -505,9 +524,151 @@ def structural_residual(
     gx, gz = layout.gimbal
     residual[gx] += structure.gimbal_stiffness * q[gx] + structure.gimbal_damping * q_dot[gx]
     residual[gz] += structure.gimbal_stiffness * q[gz] + structure.gimbal_damping * q_dot[gz]
+    _add_parent(residual, layout, parent_force)
+    return residual
+
+
+def _add_parent(residual: np.ndarray, layout: CoupledLayout, parent_force: np.ndarray) -> None:
     keep = layout.parent >= 0
     np.add.at(residual, layout.parent[keep], parent_force[keep])
-    return residual
+
+
+# ---------------------------------------------------------------------------------------------
+# Aerodynamics on the coupled model
+# ---------------------------------------------------------------------------------------------
+
+
+@dataclass(frozen=True)
+class CoupledAero:
+    """Blade-element and wing-strip aerodynamics of the coupled model (tiltti.aero).
+
+    Attributes
+    ----------
+    blade_airfoil, wing_airfoil:
+        C81 tables.
+    blade_points, wing_points:
+        Aerodynamic Gauss points per element (:func:`tiltti.aero.beam_aero_points`).
+    blade_section_angle, blade_chord, blade_ac_offset:
+        [E_b, P] at the blade points: built-in twist relative to the pitch joint (rad), chord (m),
+        aerodynamic centre ahead of the elastic axis (m).
+    wing_section_angle, wing_chord, wing_ac_offset:
+        The same at the wing points (wing incidence, rad).
+    wing_loads:
+        False with the fairings off: the wing carries no aerodynamic load.
+    airspeed:
+        Tunnel wind speed, m/s; the air moves along ``-y`` of the tunnel frame.
+    induced_velocity:
+        Uniform induced velocity against the shaft direction, m/s (held at its trim value:
+        quasi-steady inflow without inflow dynamics).
+    density, speed_of_sound:
+        kg/m^3 and m/s.
+    """
+
+    blade_airfoil: object
+    blade_points: object
+    blade_section_angle: np.ndarray
+    blade_chord: np.ndarray
+    blade_ac_offset: np.ndarray
+    wing_airfoil: object
+    wing_points: object
+    wing_section_angle: np.ndarray
+    wing_chord: np.ndarray
+    wing_ac_offset: np.ndarray
+    wing_loads: bool = True
+    airspeed: float = 0.0
+    induced_velocity: float = 0.0
+    density: float = 1.225
+    speed_of_sound: float = 340.3
+
+
+def _element_roots(mesh: BeamMesh) -> np.ndarray:
+    starts = mesh.node_positions()[:-1]
+    return starts[:, None] * X_AXIS
+
+
+def aerodynamic_forces(
+    structure: CoupledStructure,
+    aero_model: CoupledAero,
+    controls: Controls,
+    q: np.ndarray,
+    q_dot: np.ndarray,
+    time: float,
+) -> np.ndarray:
+    """Generalized aerodynamic forces of the coupled model (n,): blades, their hub resultants
+    through the partial velocities, and wing strips.
+
+    Blade sections see the tunnel wind plus the uniform induced velocity along ``-y_P``, less
+    their own velocity (frame motion and elastic rates); the wing sees the tunnel wind (the rotor
+    slipstream on the wing is not modelled).
+    """
+    from tiltti.aero import element_aero_forces, element_aero_resultant, wing_aero_forces
+
+    layout = structure.layout
+    out = np.zeros(layout.n_dofs)
+    zero = np.zeros(layout.n_dofs)
+    links = chain_links(structure, controls, *_parent_vectors(layout, (q, q_dot, zero)), time)
+    wind = np.array([0.0, -aero_model.airspeed, 0.0])
+    shaft = links.pylon.rotation[:, 1]
+    air = wind - aero_model.induced_velocity * shaft  # tunnel components
+    mesh = structure.blade_mesh
+    points = aero_model.blade_points
+    parent_force = np.zeros(9)
+    for blade, link in zip(layout.blades, links.blades):
+        air_blade = np.broadcast_to(link.rotation.T @ air, points.xi.shape + (3,))
+        forces = element_aero_forces(
+            aero_model.blade_airfoil, mesh.element_lengths, points.xi, points.weights,
+            aero_model.blade_section_angle, aero_model.blade_chord, aero_model.blade_ac_offset,
+            _element_roots(mesh), np.broadcast_to(link.angular_velocity, (mesh.n_elements, 3)),
+            np.broadcast_to(link.origin_velocity, (mesh.n_elements, 3)), air_blade,
+            gather(q[blade], mesh.dof_map), gather(q_dot[blade], mesh.dof_map),
+            aero_model.density, aero_model.speed_of_sound,
+        )
+        _scatter(out, mesh, blade.start, forces.force)
+        force, moment = element_aero_resultant(forces, mesh.element_lengths, points.weights)
+        parent_force += generalized_force(link, force.sum(axis=0), moment.sum(axis=0))
+    _add_parent(out, layout, parent_force)
+    if aero_model.wing_loads:
+        wmesh = structure.wing_mesh
+        wpoints = aero_model.wing_points
+        air_wing = np.broadcast_to(rotation_z(structure.sweep).T @ wind, wpoints.xi.shape + (3,))
+        forces = wing_aero_forces(
+            aero_model.wing_airfoil, wmesh.element_lengths, wpoints, aero_model.wing_section_angle,
+            aero_model.wing_chord, aero_model.wing_ac_offset, np.zeros(3), np.zeros(3), air_wing,
+            gather(q[layout.wing], wmesh.dof_map), gather(q_dot[layout.wing], wmesh.dof_map),
+            aero_model.density, aero_model.speed_of_sound,
+        )
+        _scatter(out, wmesh, 0, forces.force)
+    return out
+
+
+def _scatter(out: np.ndarray, mesh: BeamMesh, start: int, element_vectors: np.ndarray) -> None:
+    """Add element vectors (E, 15) of a beam whose DOFs start at ``start`` into ``out``.
+
+    Clamped DOFs (index -1 in the DOF map) go to a sink past the end and are dropped.
+    """
+    sink = np.zeros(out.size + 1)
+    np.add.at(sink, np.where(mesh.dof_map >= 0, mesh.dof_map + start, out.size), element_vectors)
+    out += sink[:-1]
+
+
+@dataclass(frozen=True)
+class CoupledModel:
+    """The coupled structure with (optionally) its aerodynamics."""
+
+    structure: CoupledStructure
+    aero: CoupledAero | None = None
+
+    @property
+    def layout(self) -> CoupledLayout:
+        return self.structure.layout
+
+
+def residual(model: CoupledModel, controls: Controls, q, q_dot, q_ddot, time: float) -> np.ndarray:
+    """``R = f_inertia + f_elastic + f_damping - f_aero`` of the coupled model (n,)."""
+    out = structural_residual(model.structure, controls, q, q_dot, q_ddot, time)
+    if model.aero is not None:
+        out -= aerodynamic_forces(model.structure, model.aero, controls, q, q_dot, time)
+    return out
 
 
 # ---------------------------------------------------------------------------------------------
@@ -591,30 +752,16 @@ def _section_kinetic_energy(z, z_dot, mass_moments, angle, reference, link: Link
     return 0.5 * np.einsum("...ij,...ik,...jk->...", mass_moments, velocity, velocity)
 
 
-def _rigid_kinetic_energy(body: RigidInertia, link: LinkMotion) -> float:
-    w = link.angular_velocity
-    vc = link.origin_velocity + np.cross(w, body.cg)
-    return 0.5 * body.mass * vc @ vc + 0.5 * w @ body.inertia @ w
-
-
 def kinetic_energy(structure: CoupledStructure, controls: Controls, q, q_dot, time: float) -> float:
     """Kinetic energy of the whole coupled model (J): wing, pylon, hub, drive, blades."""
     layout = structure.layout
-    zero = np.zeros_like(q)
     wing = layout.wing
-    rest = chain_motion([Joint("fixed")], np.zeros(9), np.zeros(9), np.zeros(9))[0]
-    energy = _beam_kinetic_energy(structure.wing_mesh, rest, q[wing], q_dot[wing])
-    qp, qp_dot, qp_ddot = _parent_vectors(layout, (q, q_dot, zero))
-    chains = hub_chain(structure)
-    pylon = chain_motion(chains["tip_to_pylon"], qp, qp_dot, qp_ddot, time)[-1]
-    energy += _rigid_kinetic_energy(structure.pylon, pylon)
-    spin = chain_motion(chains["pylon_to_spin"], qp, qp_dot, qp_ddot, time, base=pylon)[-1]
-    energy += _rigid_kinetic_energy(structure.hub, spin)
-    if structure.drive_inertia > 0.0:
-        drive = chain_motion(chains["drive"], qp, qp_dot, qp_ddot, time, base=pylon)[-1]
-        energy += 0.5 * structure.drive_inertia * drive.angular_velocity[1] ** 2
-    for k, blade in enumerate(layout.blades):
-        link = chain_motion(blade_joints(structure, k, controls), qp, qp_dot, qp_ddot, time,
-                            base=spin)[-1]
+    energy = _beam_kinetic_energy(structure.wing_mesh, rest_frame(9), q[wing], q_dot[wing])
+    links = chain_links(structure, controls, *_parent_vectors(layout, (q, q_dot, np.zeros_like(q))),
+                        time)
+    energy += rigid_body_kinetic_energy(structure.pylon, links.pylon)
+    energy += rigid_body_kinetic_energy(structure.hub, links.spin)
+    energy += 0.5 * structure.drive_inertia * links.drive.angular_velocity[1] ** 2
+    for blade, link in zip(layout.blades, links.blades):
         energy += _beam_kinetic_energy(structure.blade_mesh, link, q[blade], q_dot[blade])
     return energy
