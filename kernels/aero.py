@@ -108,3 +108,254 @@ def section_loads_kernel(
             state[case, p, 2] = cl
             state[case, p, 3] = cd
             state[case, p, 4] = cm
+
+
+@ti.func
+def _lookup_with_slopes(alpha_grid: ti.template(), mach_grid: ti.template(), counts: ti.template(),
+                        values: ti.template(), k: ti.i32, alpha_deg: ti.f64, mach: ti.f64):
+    """Bilinear value of coefficient ``k``, its alpha slope (per degree) and Mach slope; slopes are
+    zero where the query is edge-held (numpy reference: ``tiltti.aero.airfoil_lookup``)."""
+    n_alpha = counts[k, 0]
+    n_mach = counts[k, 1]
+    ia, ta = _cell(alpha_grid, k, n_alpha, alpha_deg)
+    im, tm = _cell(mach_grid, k, n_mach, mach)
+    ja = ti.min(ia + 1, n_alpha - 1)
+    jm = ti.min(im + 1, n_mach - 1)
+    low_alpha = (1.0 - tm) * values[k, ia, im] + tm * values[k, ia, jm]
+    high_alpha = (1.0 - tm) * values[k, ja, im] + tm * values[k, ja, jm]
+    value = (1.0 - ta) * low_alpha + ta * high_alpha
+    slope_alpha = 0.0
+    if n_alpha > 1 and alpha_deg >= alpha_grid[k, 0] and alpha_deg <= alpha_grid[k, n_alpha - 1]:
+        slope_alpha = (high_alpha - low_alpha) / (alpha_grid[k, ja] - alpha_grid[k, ia])
+    slope_mach = 0.0
+    if n_mach > 1 and mach >= mach_grid[k, 0] and mach <= mach_grid[k, n_mach - 1]:
+        low_mach = (1.0 - ta) * values[k, ia, im] + ta * values[k, ja, im]
+        high_mach = (1.0 - ta) * values[k, ia, jm] + ta * values[k, ja, jm]
+        slope_mach = (high_mach - low_mach) / (mach_grid[k, jm] - mach_grid[k, im])
+    return value, slope_alpha, slope_mach
+
+
+@ti.kernel
+def element_aero_kernel(
+    shape: ti.types.ndarray(dtype=ti.f64, ndim=4),
+    weight: ti.types.ndarray(dtype=ti.f64, ndim=2),
+    position0: ti.types.ndarray(dtype=ti.f64, ndim=4),
+    section_angle: ti.types.ndarray(dtype=ti.f64, ndim=3),
+    chord: ti.types.ndarray(dtype=ti.f64, ndim=3),
+    ac_offset: ti.types.ndarray(dtype=ti.f64, ndim=3),
+    lift_factor: ti.types.ndarray(dtype=ti.f64, ndim=3),
+    frame_omega: ti.types.ndarray(dtype=ti.f64, ndim=3),
+    frame_velocity: ti.types.ndarray(dtype=ti.f64, ndim=3),
+    air_velocity: ti.types.ndarray(dtype=ti.f64, ndim=4),
+    q: ti.types.ndarray(dtype=ti.f64, ndim=3),
+    q_dot: ti.types.ndarray(dtype=ti.f64, ndim=3),
+    density: ti.types.ndarray(dtype=ti.f64, ndim=1),
+    speed_of_sound: ti.types.ndarray(dtype=ti.f64, ndim=1),
+    alpha_grid: ti.types.ndarray(dtype=ti.f64, ndim=2),
+    mach_grid: ti.types.ndarray(dtype=ti.f64, ndim=2),
+    counts: ti.types.ndarray(dtype=ti.i32, ndim=2),
+    values: ti.types.ndarray(dtype=ti.f64, ndim=3),
+    scratch: ti.types.ndarray(dtype=ti.f64, ndim=3),
+    force: ti.types.ndarray(dtype=ti.f64, ndim=3),
+    stiffness: ti.types.ndarray(dtype=ti.f64, ndim=4),
+    damping: ti.types.ndarray(dtype=ti.f64, ndim=4),
+):
+    """Generalized aerodynamic forces of 15-DOF elements and their tangents d/dq, d/dq_dot.
+
+    Numpy reference and formulas: ``tiltti.aero.element_aero_forces``. Shapes: ``shape[E, G, 6, 15]``
+    (rows u, v, w, v', w', phi of the ``tiltti.beam`` shape matrix), ``weight[E, G]`` (Gauss weight
+    times element length), ``position0[C, E, G, 3]`` (undeformed elastic-axis points in the frame),
+    ``section_angle, chord, ac_offset, lift_factor [C, E, G]``, ``frame_omega, frame_velocity
+    [C, E, 3]``, ``air_velocity[C, E, G, 3]``, ``q, q_dot [C, E, 15]``, ``density,
+    speed_of_sound [C]``; ``scratch[C, 30, 6]`` work space; outputs ``force[C, E, 15]``,
+    ``stiffness, damping [C, E, 15, 15]`` (overwritten).
+    """
+    n_case = q.shape[0]
+    n_element = q.shape[1]
+    n_gauss = weight.shape[1]
+    to_deg = 180.0 / 3.141592653589793
+    ti.loop_config(block_dim=1)
+    for c in range(n_case):
+        rho = density[c]
+        sound = speed_of_sound[c]
+        for e in range(n_element):
+            for i in range(15):
+                force[c, e, i] = 0.0
+                for j in range(15):
+                    stiffness[c, e, i, j] = 0.0
+                    damping[c, e, i, j] = 0.0
+            om = ti.Vector([frame_omega[c, e, 0], frame_omega[c, e, 1], frame_omega[c, e, 2]])
+            vo = ti.Vector([frame_velocity[c, e, 0], frame_velocity[c, e, 1], frame_velocity[c, e, 2]])
+            for g in range(n_gauss):
+                wgt = weight[e, g]
+                if wgt != 0.0:
+                    # section coordinates z = S q, z_dot = S q_dot (rows u v w v' w' phi)
+                    for k in range(6):
+                        zk = 0.0
+                        zdk = 0.0
+                        for a_ in range(15):
+                            zk += shape[e, g, k, a_] * q[c, e, a_]
+                            zdk += shape[e, g, k, a_] * q_dot[c, e, a_]
+                        scratch[c, 0, k] = zk
+                        scratch[c, 1, k] = zdk
+                    pos = ti.Vector([position0[c, e, g, 0] + scratch[c, 0, 0], position0[c, e, g, 1] + scratch[c, 0, 1],
+                                     position0[c, e, g, 2] + scratch[c, 0, 2]])
+                    vel = vo + om.cross(pos) + ti.Vector([scratch[c, 1, 0], scratch[c, 1, 1], scratch[c, 1, 2]])
+                    g1 = scratch[c, 0, 3]
+                    g2 = scratch[c, 0, 4]
+                    angle = section_angle[c, e, g] + scratch[c, 0, 5]
+                    cs = ti.cos(angle)
+                    sn = ti.sin(angle)
+                    av = ti.Vector([-(g1 * cs + g2 * sn), cs, sn])
+                    bv = ti.Vector([g1 * sn - g2 * cs, -sn, cs])
+                    # Da[:, m], Db[:, m] (m = v', w', phi)
+                    da0 = ti.Vector([-cs, 0.0, 0.0])
+                    da1 = ti.Vector([-sn, 0.0, 0.0])
+                    da2 = bv
+                    db0 = ti.Vector([sn, 0.0, 0.0])
+                    db1 = ti.Vector([-cs, 0.0, 0.0])
+                    db2 = -av
+                    rd0 = scratch[c, 1, 3]
+                    rd1 = scratch[c, 1, 4]
+                    rd2 = scratch[c, 1, 5]
+                    a_dot = da0 * rd0 + da1 * rd1 + da2 * rd2
+                    normal = av.cross(bv)
+                    omega_x = bv.dot(a_dot) + om.dot(normal)
+                    ch = chord[c, e, g]
+                    yac = ac_offset[c, e, g]
+                    lever = 0.5 * ch - yac
+                    air = ti.Vector([air_velocity[c, e, g, 0], air_velocity[c, e, g, 1], air_velocity[c, e, g, 2]])
+                    rel = air - vel
+                    wy = av.dot(rel)
+                    wz = bv.dot(rel) + lever * omega_x
+                    speed = ti.sqrt(wy * wy + wz * wz)
+                    alpha = ti.atan2(wz, -wy)
+                    mach = speed / sound
+                    alpha_deg = alpha * to_deg + 180.0
+                    alpha_deg = alpha_deg - 360.0 * ti.floor(alpha_deg / 360.0) - 180.0
+                    cl, cla, clm = _lookup_with_slopes(alpha_grid, mach_grid, counts, values, 0, alpha_deg, mach)
+                    cd, cda, cdm = _lookup_with_slopes(alpha_grid, mach_grid, counts, values, 1, alpha_deg, mach)
+                    cm, cma, cmm = _lookup_with_slopes(alpha_grid, mach_grid, counts, values, 2, alpha_deg, mach)
+                    lf = lift_factor[c, e, g]
+                    cl *= lf
+                    cla *= lf * to_deg
+                    clm *= lf
+                    cda *= to_deg
+                    cma *= to_deg
+                    kk = 0.5 * rho * ch
+                    inner_y = cl * wz + cd * wy
+                    inner_z = -cl * wy + cd * wz
+                    fy = kk * speed * inner_y
+                    fz = kk * speed * inner_z
+                    mx = kk * ch * speed * speed * cm + yac * fz
+                    # section Jacobian d(fy, fz, mx)/d(wy, wz)
+                    u2 = speed * speed
+                    dal_y = wz / u2
+                    dal_z = -wy / u2
+                    dm_y = wy / (speed * sound)
+                    dm_z = wz / (speed * sound)
+                    dcl_y = cla * dal_y + clm * dm_y
+                    dcl_z = cla * dal_z + clm * dm_z
+                    dcd_y = cda * dal_y + cdm * dm_y
+                    dcd_z = cda * dal_z + cdm * dm_z
+                    dcm_y = cma * dal_y + cmm * dm_y
+                    dcm_z = cma * dal_z + cmm * dm_z
+                    dfy_y = kk * ((wy / speed) * inner_y + speed * (dcl_y * wz + dcd_y * wy + cd))
+                    dfy_z = kk * ((wz / speed) * inner_y + speed * (dcl_z * wz + cl + dcd_z * wy))
+                    dfz_y = kk * ((wy / speed) * inner_z + speed * (-dcl_y * wy - cl + dcd_y * wz))
+                    dfz_z = kk * ((wz / speed) * inner_z + speed * (-dcl_z * wy + dcd_z * wz + cd))
+                    dmx_y = kk * ch * (2.0 * wy * cm + u2 * dcm_y) + yac * dfz_y
+                    dmx_z = kk * ch * (2.0 * wz * cm + u2 * dcm_z) + yac * dfz_z
+                    # projection vector h_m = b . Da[:, m] and generalized section force G (6)
+                    h0 = bv.dot(da0)
+                    h1 = bv.dot(da1)
+                    h2 = bv.dot(da2)
+                    fvec = fy * av + fz * bv
+                    gen = ti.Vector([fvec[0], fvec[1], fvec[2], mx * h0, mx * h1, mx * h2])
+                    # d(wy, wz)/dz (6) and /dz_dot (6): rows stored in scratch[c, 2..5, :]
+                    # d rel / d pos_j = -(Omega x e_j): column j of -skew(Omega)
+                    for j in ti.static(range(3)):
+                        ej = ti.Vector([1.0 if j == 0 else 0.0, 1.0 if j == 1 else 0.0, 1.0 if j == 2 else 0.0])
+                        col = -om.cross(ej)
+                        scratch[c, 2, j] = av.dot(col)
+                        scratch[c, 3, j] = bv.dot(col)
+                        scratch[c, 4, j] = -av[j]
+                        scratch[c, 5, j] = -bv[j]
+                    # d a_dot / d rho_m = D2a[:, :, m] rho_dot; D2a: (v',phi): (s,0,0), (w',phi): (-c,0,0),
+                    # (phi, v'): (s,0,0), (phi, w'): (-c,0,0), (phi, phi): -a
+                    dad0 = ti.Vector([sn * rd2, 0.0, 0.0])
+                    dad1 = ti.Vector([-cs * rd2, 0.0, 0.0])
+                    dad2 = ti.Vector([sn * rd0 - cs * rd1, 0.0, 0.0]) - av * rd2
+                    dn0 = da0.cross(bv) + av.cross(db0)
+                    dn1 = da1.cross(bv) + av.cross(db1)
+                    dn2 = da2.cross(bv) + av.cross(db2)
+                    dox0 = db0.dot(a_dot) + bv.dot(dad0) + om.dot(dn0)
+                    dox1 = db1.dot(a_dot) + bv.dot(dad1) + om.dot(dn1)
+                    dox2 = db2.dot(a_dot) + bv.dot(dad2) + om.dot(dn2)
+                    scratch[c, 2, 3] = da0.dot(rel)
+                    scratch[c, 2, 4] = da1.dot(rel)
+                    scratch[c, 2, 5] = da2.dot(rel)
+                    scratch[c, 3, 3] = db0.dot(rel) + lever * dox0
+                    scratch[c, 3, 4] = db1.dot(rel) + lever * dox1
+                    scratch[c, 3, 5] = db2.dot(rel) + lever * dox2
+                    scratch[c, 4, 3] = 0.0
+                    scratch[c, 4, 4] = 0.0
+                    scratch[c, 4, 5] = 0.0
+                    scratch[c, 5, 3] = lever * h0
+                    scratch[c, 5, 4] = lever * h1
+                    scratch[c, 5, 5] = lever * h2
+                    # dG/dz -> scratch[c, 6..11, :], dG/dz_dot -> scratch[c, 12..17, :]
+                    for j in range(6):
+                        for t in ti.static(range(2)):
+                            dwy = scratch[c, 2 + 2 * t, j]
+                            dwz = scratch[c, 3 + 2 * t, j]
+                            dfy = dfy_y * dwy + dfy_z * dwz
+                            dfz = dfz_y * dwy + dfz_z * dwz
+                            dmx = dmx_y * dwy + dmx_z * dwz
+                            scratch[c, 6 + 6 * t + 0, j] = av[0] * dfy + bv[0] * dfz
+                            scratch[c, 6 + 6 * t + 1, j] = av[1] * dfy + bv[1] * dfz
+                            scratch[c, 6 + 6 * t + 2, j] = av[2] * dfy + bv[2] * dfz
+                            scratch[c, 6 + 6 * t + 3, j] = h0 * dmx
+                            scratch[c, 6 + 6 * t + 4, j] = h1 * dmx
+                            scratch[c, 6 + 6 * t + 5, j] = h2 * dmx
+                    # geometric terms (z only): f_y Da + f_z Db on the force rows, m_x dh/drho on the moment rows
+                    geo0 = fy * da0 + fz * db0
+                    geo1 = fy * da1 + fz * db1
+                    geo2 = fy * da2 + fz * db2
+                    for r in ti.static(range(3)):
+                        scratch[c, 6 + r, 3] += geo0[r]
+                        scratch[c, 6 + r, 4] += geo1[r]
+                        scratch[c, 6 + r, 5] += geo2[r]
+                    # dh_m/drho_n = Db[:, n] . Da[:, m] + b . D2a[:, m, n]
+                    scratch[c, 9, 3] += mx * (db0.dot(da0))
+                    scratch[c, 9, 4] += mx * (db1.dot(da0))
+                    scratch[c, 9, 5] += mx * (db2.dot(da0) + bv[0] * sn)
+                    scratch[c, 10, 3] += mx * (db0.dot(da1))
+                    scratch[c, 10, 4] += mx * (db1.dot(da1))
+                    scratch[c, 10, 5] += mx * (db2.dot(da1) - bv[0] * cs)
+                    scratch[c, 11, 3] += mx * (db0.dot(da2) + bv[0] * sn)
+                    scratch[c, 11, 4] += mx * (db1.dot(da2) - bv[0] * cs)
+                    scratch[c, 11, 5] += mx * (db2.dot(da2) - bv.dot(av))
+                    # project: Q += w S^T G, K += w S^T dG/dz S, C += w S^T dG/dz_dot S
+                    for a_ in range(15):
+                        acc = 0.0
+                        for k in range(6):
+                            acc += shape[e, g, k, a_] * gen[k]
+                        force[c, e, a_] += wgt * acc
+                    for t in ti.static(range(2)):
+                        # rows 18..23: (dG/dz S) or (dG/dz_dot S), [6, 15]
+                        for k in range(6):
+                            for b_ in range(15):
+                                acc = 0.0
+                                for l in range(6):
+                                    acc += scratch[c, 6 + 6 * t + k, l] * shape[e, g, l, b_]
+                                scratch[c, 18 + k, b_] = acc
+                        for a_ in range(15):
+                            for b_ in range(15):
+                                acc = 0.0
+                                for k in range(6):
+                                    acc += shape[e, g, k, a_] * scratch[c, 18 + k, b_]
+                                if t == 0:
+                                    stiffness[c, e, a_, b_] += wgt * acc
+                                else:
+                                    damping[c, e, a_, b_] += wgt * acc

@@ -430,3 +430,27 @@ def test_wing_generalized_forces_lift_and_fairings_off():
     assert heave == pytest.approx(q_area * (cl * np.cos(alpha) + cd * np.sin(alpha)), rel=1e-13)
     off = aero.wing_aero_forces(*common, fairings_on=False)
     assert np.all(off.force == 0) and np.all(off.stiffness == 0) and np.all(off.damping == 0)
+
+
+def test_taichi_element_aero_matches_numpy(taichi_runtime):
+    rng = np.random.default_rng(21)
+    airfoil = shipped_airfoil("naca0012")
+    case = _element_case(rng)
+    n_case = 3
+    q = rng.normal(scale=0.01, size=(n_case, 4, 15))
+    q_dot = rng.normal(scale=0.5, size=(n_case, 4, 15))
+    force, stiffness, damping = aero.element_aero_forces_taichi(airfoil, **case, q=q, q_dot=q_dot)
+    for c in range(n_case):
+        reference = aero.element_aero_forces(airfoil, **case, q=q[c], q_dot=q_dot[c])
+        # the same formulas in another order of operations: round-off (1e-15 measured)
+        np.testing.assert_allclose(force[c], reference.force, atol=1e-13 * np.abs(reference.force).max())
+        np.testing.assert_allclose(stiffness[c], reference.stiffness, atol=1e-13 * np.abs(reference.stiffness).max())
+        np.testing.assert_allclose(damping[c], reference.damping, atol=1e-13 * np.abs(reference.stiffness).max())
+    # padding points (zero weight) contribute nothing; per-element points work as in numpy
+    points = aero.beam_aero_points(case["length"], [0.05, case["length"].sum()], gauss_points=3)
+    padded = dict(case, xi=points.xi, weights=points.weights,
+                  section_angle=np.broadcast_to(case["section_angle"].mean(), points.xi.shape),
+                  air_velocity=np.broadcast_to([0.0, 0.0, -40.0], points.xi.shape + (3,)))
+    force, stiffness, _ = aero.element_aero_forces_taichi(airfoil, **padded, q=q, q_dot=q_dot)
+    reference = aero.element_aero_forces(airfoil, **padded, q=q[1], q_dot=q_dot[1])
+    np.testing.assert_allclose(force[1], reference.force, atol=1e-13 * np.abs(reference.force).max())

@@ -929,3 +929,52 @@ def wing_aero_forces(airfoil, element_lengths, points: BeamAeroPoints, section_a
         return forces
     return ElementAeroForces(*(np.zeros_like(getattr(forces, f.name)) if f.name != "alpha" else forces.alpha
                                for f in dataclasses.fields(ElementAeroForces)))
+
+
+def element_aero_forces_taichi(airfoil, length, xi, weights, section_angle, chord, ac_offset, root_position,
+                               frame_angular_velocity, frame_origin_velocity, air_velocity, q, q_dot, density,
+                               speed_of_sound, lift_factor=1.0) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    """:func:`element_aero_forces` on the Taichi kernel ``kernels.aero.element_aero_kernel``.
+
+    Same arguments with a leading case axis ``C`` on the per-case inputs and an element axis ``E``:
+    ``length[E]``, ``xi, weights`` ``[G]`` or ``[E, G]`` (shared by the cases), ``q, q_dot
+    [C, E, 15]``, ``section_angle, chord, ac_offset, lift_factor`` broadcast to ``[C, E, G]``,
+    ``root_position, frame_angular_velocity, frame_origin_velocity`` to ``[C, E, 3]``,
+    ``air_velocity`` to ``[C, E, G, 3]``, ``density, speed_of_sound`` to ``[C]``.
+    Returns ``(force [C, E, 15], stiffness, damping [C, E, 15, 15])``.
+    """
+    from tiltti.beam import N_ELEMENT_DOFS, N_SECTION_COORDS, reference_shape_table, shape_length_scaling
+    from tiltti.c81 import PackedAirfoil, pack_airfoil
+    from tiltti.kernels.aero import element_aero_kernel
+    from tiltti.runtime import ensure_taichi
+
+    ensure_taichi()
+    packed = airfoil if isinstance(airfoil, PackedAirfoil) else pack_airfoil(airfoil)
+    q = np.ascontiguousarray(q, dtype=np.float64)
+    n_case, n_element = q.shape[:2]
+    length = np.asarray(length, dtype=np.float64)
+    xi = np.broadcast_to(np.asarray(xi, dtype=np.float64), (n_element, np.shape(xi)[-1]))
+    n_gauss = xi.shape[1]
+    table = reference_shape_table(xi.reshape(-1)).reshape(xi.shape + (N_SECTION_COORDS, N_ELEMENT_DOFS))
+    shape6 = np.ascontiguousarray((table * shape_length_scaling(length)[:, None, :, :])[..., :6, :])
+    weight = np.ascontiguousarray(np.broadcast_to(weights, xi.shape) * length[:, None])
+    points = (n_case, n_element, n_gauss)
+    as_array = lambda a, tail=(): np.ascontiguousarray(  # noqa: E731
+        np.broadcast_to(np.asarray(a, dtype=np.float64), points + tail))
+    position0 = np.broadcast_to(np.asarray(root_position, dtype=np.float64), (n_case, n_element, 3))[:, :, None, :] \
+        + (xi * length[:, None])[None, :, :, None] * np.array([1.0, 0.0, 0.0])
+    per_element = lambda a: np.ascontiguousarray(np.broadcast_to(np.asarray(a, dtype=np.float64),  # noqa: E731
+                                                                 (n_case, n_element, 3)))
+    per_case = lambda a: np.ascontiguousarray(np.broadcast_to(np.asarray(a, dtype=np.float64), (n_case,)))  # noqa: E731
+    force = np.zeros((n_case, n_element, 15))
+    stiffness = np.zeros((n_case, n_element, 15, 15))
+    damping = np.zeros_like(stiffness)
+    scratch = np.zeros((n_case, 24, 15))
+    element_aero_kernel(
+        shape6, weight, np.ascontiguousarray(position0), as_array(section_angle), as_array(chord),
+        as_array(ac_offset), as_array(lift_factor), per_element(frame_angular_velocity),
+        per_element(frame_origin_velocity), as_array(air_velocity, (3,)), q,
+        np.ascontiguousarray(q_dot, dtype=np.float64), per_case(density), per_case(speed_of_sound),
+        packed.alpha_deg, packed.mach, packed.counts, packed.values, scratch, force, stiffness, damping,
+    )
+    return force, stiffness, damping
