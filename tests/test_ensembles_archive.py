@@ -42,9 +42,11 @@ def test_layout_and_attributes(archive_file):
     assert attrs["spec"] == spec_path.read_text() == SPEC
     assert attrs["model"] == "oscillator" and len(attrs["spec_sha256"]) == 64
     assert attrs["history"].endswith("Z tiltti run spec.toml -o out.nc")
-    head = subprocess.run(["git", "rev-parse", "HEAD"], cwd=archive.Path(archive.__file__).parent,
-                          capture_output=True, text=True)
-    assert attrs["git_revision"] == (head.stdout.strip() if head.returncode == 0 else "unknown")
+    # a commit of this checkout (others may commit meanwhile, so not necessarily HEAD now)
+    revision = attrs["git_revision"]
+    kind = subprocess.run(["git", "cat-file", "-t", revision],
+                          cwd=archive.Path(archive.__file__).parent, capture_output=True, text=True)
+    assert (len(revision) == 40 and kind.stdout.strip() == "commit") or revision == "unknown"
 
 
 def test_on_disk_form_is_cf_flags_and_cf_names(archive_file):
