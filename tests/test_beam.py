@@ -28,25 +28,9 @@ from tiltti.beam import (
     shape_matrix,
     uniform_mesh,
 )
+from tiltti.bench_assembly import random_sections
 
 RNG_SEED = 20261213
-
-
-def random_sections(rng: np.random.Generator, shape: tuple[int, ...]) -> SectionProperties:
-    """Nonuniform sections with every coupling on (offsets, twist, unequal stiffnesses)."""
-    cg = rng.uniform(-0.05, 0.05, shape)
-    return SectionProperties(
-        mass_per_length=rng.uniform(5.0, 10.0, shape),
-        flap_stiffness=rng.uniform(1e3, 2e3, shape),
-        lag_stiffness=rng.uniform(3e3, 5e3, shape),
-        torsion_stiffness=rng.uniform(500.0, 900.0, shape),
-        axial_stiffness=rng.uniform(1e5, 2e5, shape),
-        cg_offset=cg,
-        tension_center_offset=rng.uniform(-0.03, 0.03, shape),
-        mass_radius_chordwise=np.abs(cg) + rng.uniform(0.05, 0.1, shape),
-        mass_radius_thickness=rng.uniform(0.01, 0.03, shape),
-        section_angle=rng.uniform(-0.5, 0.5, shape),
-    )
 
 
 def random_frame(rng: np.random.Generator) -> FrameMotion:
@@ -156,6 +140,69 @@ def test_section_inertia_tangents_match_finite_differences():
 
     out = section_inertia(*states, mu, angle, reference, frame)
     assert_tangents_match(residual, out[1:], states, tolerance=1e-9)
+
+
+def test_section_inertia_equals_lagrange_equations_of_point_masses():
+    # Independent method: represent each section by four point masses with the same mass moments
+    # (m, m e_g, m k_c^2, m k_t^2), write their absolute velocity Omega(t) x r + r_dot (Omega(t) =
+    # Omega_0 + alpha t) and the potential of the origin acceleration, and form Lagrange's
+    # equations d/dt dL/dz_dot - dL/dz by differences (d/dt along the trajectory, h = 1e-5:
+    # truncation ~1e-10; dL/dz with h = 1e-6: round-off ~1e-10 of |L|): tolerance 1e-7 of max|Q|.
+    rng = np.random.default_rng(RNG_SEED + 4)
+    n_points = 3
+    sections = random_sections(rng, (n_points,))
+    frame = random_frame(rng)
+    reference = rng.normal(size=(n_points, 3))
+    z, z_dot, z_ddot = (rng.normal(size=(n_points, 6)) * 0.2 for _ in range(3))
+    m, eg = sections.mass_per_length, sections.cg_offset
+    half_c = np.sqrt(2 * (sections.mass_radius_chordwise**2 - eg**2))
+    half_t = np.sqrt(2) * sections.mass_radius_thickness
+    points = [(eg + half_c, 0 * eg), (eg - half_c, 0 * eg), (eg, half_t), (eg, -half_t)]
+
+    def kinematics(zz, p):
+        eta, zeta = points[p]
+        c, s = np.cos(sections.section_angle + zz[:, 5]), np.sin(sections.section_angle + zz[:, 5])
+        a = np.stack([-(zz[:, 3] * c + zz[:, 4] * s), c, s], axis=-1)
+        b = np.stack([zz[:, 3] * s - zz[:, 4] * c, -s, c], axis=-1)
+        r = reference + zz[:, 0:3] + eta[:, None] * a + zeta[:, None] * b
+        jac = np.zeros((n_points, 3, 6))
+        jac[:, :, 0:3] = np.eye(3)
+        jac[:, 0, 3] = -eta * c + zeta * s
+        jac[:, 0, 4] = -eta * s - zeta * c
+        jac[:, :, 5] = eta[:, None] * b - zeta[:, None] * a
+        return r, jac
+
+    def velocity(zz, zz_dot, t, p):
+        r, jac = kinematics(zz, p)
+        omega = frame.angular_velocity + frame.angular_acceleration * t
+        return np.cross(omega, r) + np.einsum("pkm,pm->pk", jac, zz_dot), r, jac
+
+    def lagrangian(zz, zz_dot, t):
+        total = 0.0
+        for p in range(4):
+            v, r, _ = velocity(zz, zz_dot, t, p)
+            total = total + m / 4 * (0.5 * np.sum(v * v, axis=-1) - r @ frame.origin_acceleration)
+        return total
+
+    def momentum(zz, zz_dot, t):
+        total = 0.0
+        for p in range(4):
+            v, _, jac = velocity(zz, zz_dot, t, p)
+            total = total + (m / 4)[:, None] * np.einsum("pkm,pk->pm", jac, v)
+        return total
+
+    h = 1e-5
+    rate = (momentum(z + h * z_dot, z_dot + h * z_ddot, h)
+            - momentum(z - h * z_dot, z_dot - h * z_ddot, -h)) / (2 * h)
+    gradient = np.zeros_like(z)
+    for k in range(6):
+        dz = np.zeros_like(z)
+        dz[:, k] = 1e-6
+        gradient[:, k] = (lagrangian(z + dz, z_dot, 0.0) - lagrangian(z - dz, z_dot, 0.0)) / 2e-6
+    lagrange = rate - gradient
+    out = section_inertia(z, z_dot, z_ddot, sections.mass_moments(), sections.section_angle,
+                          reference, frame)
+    np.testing.assert_allclose(out.force, lagrange, rtol=0, atol=1e-7 * np.abs(lagrange).max())
 
 
 def test_section_elastic_stiffness_matches_finite_differences():

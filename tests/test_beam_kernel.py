@@ -3,62 +3,23 @@
 import numpy as np
 import pytest
 
-from test_beam import random_sections
-from tiltti.beam import (
-    FrameMotion,
-    beam_dof_map,
-    element_matrices,
-    gather,
-    gauss_rule,
-    n_beam_dofs,
-    reference_shape_table,
-    scatter_matrix,
-    scatter_vector,
-)
-
-
-def kernel_inputs(rng: np.random.Generator, n_cases: int, n_elements: int, cantilever: bool):
-    rule = gauss_rule()
-    sections = random_sections(rng, (n_cases, n_elements, rule.size))
-    lengths = rng.uniform(0.3, 1.0, (n_cases, n_elements))
-    frame = np.concatenate([rng.normal(size=(n_cases, 3)) * 4.0, rng.normal(size=(n_cases, 3)) * 2.0,
-                            rng.normal(size=(n_cases, 3)) * 5.0], axis=1)
-    root = rng.normal(size=(n_cases, n_elements, 3))
-    n = n_beam_dofs(n_elements, cantilever)
-    states = [rng.normal(size=(n_cases, n)) * 0.1 for _ in range(3)]
-    return dict(rule=rule, sections=sections, lengths=lengths, frame=frame, root=root,
-                states=states, dof_map=beam_dof_map(n_elements, cantilever), n=n)
-
-
-def numpy_reference(inputs):
-    frame = inputs["frame"]
-    motion = FrameMotion(angular_velocity=frame[:, None, 0:3], angular_acceleration=frame[:, None, 3:6],
-                         root_position=inputs["root"], origin_acceleration=frame[:, None, 6:9])
-    q, qd, qdd = (gather(s, inputs["dof_map"]) for s in inputs["states"])
-    return element_matrices(inputs["lengths"], inputs["sections"], motion, q, qd, qdd, inputs["rule"])
-
-
-def run_kernel(inputs):
-    from tiltti.kernels.beam import assemble_elements
-
-    rule = inputs["rule"]
-    force, tangents = assemble_elements(
-        inputs["lengths"], inputs["sections"].as_array(), inputs["frame"], inputs["root"],
-        np.stack(inputs["states"], axis=1), inputs["dof_map"], rule.points, rule.weights,
-        reference_shape_table(rule.points),
-    )
-    return force, tangents[:, :, 0], tangents[:, :, 1], tangents[:, :, 2]
+from tiltti.beam import FrameMotion, scatter_matrix, scatter_vector
+from tiltti.bench_assembly import numpy_assembly, random_batch, taichi_assembly
 
 
 @pytest.mark.parametrize("cantilever", [True, False])
 def test_kernel_matches_numpy_reference(taichi_runtime, cantilever):
+    # Random nonuniform sections (offsets, twist), rotating and accelerating frame, random DOFs.
     # Same equations, same quadrature, different summation order: agreement to 1e-12 of each
     # array's largest entry (the rounding of sums of ~1e2 terms of mixed sign).
-    rng = np.random.default_rng(7)
-    inputs = kernel_inputs(rng, n_cases=3, n_elements=4, cantilever=cantilever)
-    reference = numpy_reference(inputs)
-    computed = run_kernel(inputs)
-    for name, ref, got in zip(reference._fields, reference, computed):
+    batch = random_batch(n_cases=3, n_elements=4, seed=7, cantilever=cantilever)
+    reference_force, reference_tangents = numpy_assembly(batch)
+    force, tangents = taichi_assembly(batch)
+    pairs = [("force", reference_force, force)] + [
+        (name, reference_tangents[:, :, w], tangents[:, :, w])
+        for w, name in enumerate(("mass", "damping", "stiffness"))
+    ]
+    for name, ref, got in pairs:
         scale = np.abs(ref).max()
         assert scale > 0, name
         np.testing.assert_allclose(got, ref, rtol=0, atol=1e-12 * scale, err_msg=name)
@@ -67,11 +28,9 @@ def test_kernel_matches_numpy_reference(taichi_runtime, cantilever):
 def test_banded_scatter_matches_dense_numpy_assembly(taichi_runtime):
     from tiltti.kernels.beam import HALF_BANDWIDTH, scatter_banded
 
-    rng = np.random.default_rng(8)
-    inputs = kernel_inputs(rng, n_cases=2, n_elements=3, cantilever=True)
-    result = run_kernel(inputs)
-    force, tangents = result[0], np.stack(result[1:], axis=2)
-    n, dof_map = inputs["n"], inputs["dof_map"]
+    batch = random_batch(n_cases=2, n_elements=3, seed=8)
+    force, tangents = taichi_assembly(batch)
+    n, dof_map = batch.states.shape[-1], batch.dof_map
     global_force, band = scatter_banded(force, tangents, dof_map, n)
     for b in range(2):
         np.testing.assert_allclose(global_force[b], scatter_vector(force[b], dof_map, n),

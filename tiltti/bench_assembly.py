@@ -65,14 +65,10 @@ class AssemblyBatch:
                              self.root_position[cut], self.states[cut], self.dof_map)
 
 
-def random_batch(n_cases: int, n_elements: int, n_gauss: int = 5, seed: int = 0,
-                 cantilever: bool = True) -> AssemblyBatch:
-    """Random nonuniform beams (every coupling on) in rotating, accelerating frames."""
-    rng = np.random.default_rng(seed)
-    rule = gauss_rule(n_gauss)
-    shape = (n_cases, n_elements, rule.size)
+def random_sections(rng: np.random.Generator, shape: tuple[int, ...]) -> SectionProperties:
+    """Nonuniform sections with every coupling on (offsets, twist, unequal stiffnesses)."""
     cg = rng.uniform(-0.05, 0.05, shape)
-    sections = SectionProperties(
+    return SectionProperties(
         mass_per_length=rng.uniform(5.0, 10.0, shape),
         flap_stiffness=rng.uniform(1e3, 2e3, shape),
         lag_stiffness=rng.uniform(3e3, 5e3, shape),
@@ -84,6 +80,14 @@ def random_batch(n_cases: int, n_elements: int, n_gauss: int = 5, seed: int = 0,
         mass_radius_thickness=rng.uniform(0.01, 0.03, shape),
         section_angle=rng.uniform(-0.5, 0.5, shape),
     )
+
+
+def random_batch(n_cases: int, n_elements: int, n_gauss: int = 5, seed: int = 0,
+                 cantilever: bool = True) -> AssemblyBatch:
+    """Random nonuniform beams (:func:`random_sections`) in rotating, accelerating frames."""
+    rng = np.random.default_rng(seed)
+    rule = gauss_rule(n_gauss)
+    sections = random_sections(rng, (n_cases, n_elements, rule.size))
     n = n_beam_dofs(n_elements, cantilever)
     return AssemblyBatch(
         rule=rule,
