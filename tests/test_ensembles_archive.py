@@ -46,7 +46,12 @@ def test_layout_and_attributes(archive_file):
     revision = attrs["git_revision"]
     kind = subprocess.run(["git", "cat-file", "-t", revision],
                           cwd=archive.Path(archive.__file__).parent, capture_output=True, text=True)
-    assert (len(revision) == 40 and kind.stdout.strip() == "commit") or revision == "unknown"
+    in_checkout = subprocess.run(["git", "rev-parse", "HEAD"], capture_output=True,
+                                 cwd=archive.Path(archive.__file__).parent).returncode == 0
+    if in_checkout:
+        assert len(revision) == 40 and kind.stdout.strip() == "commit"
+    else:
+        assert revision == "unknown"
 
 
 def test_on_disk_form_is_cf_flags_and_cf_names(archive_file):
