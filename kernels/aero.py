@@ -135,6 +135,23 @@ def _lookup_with_slopes(alpha_grid: ti.template(), mach_grid: ti.template(), cou
     return value, slope_alpha, slope_mach
 
 
+@ti.func
+def _dof_group(k: ti.i32):
+    """First element DOF and DOF count of section coordinate ``k`` (u, v, w, v', w', phi)."""
+    first = 12
+    count = 3
+    if k == 0:
+        first = 0
+        count = 4
+    elif k == 1 or k == 3:
+        first = 4
+        count = 4
+    elif k == 2 or k == 4:
+        first = 8
+        count = 4
+    return first, count
+
+
 @ti.kernel
 def element_aero_kernel(
     shape: ti.types.ndarray(dtype=ti.f64, ndim=4),
@@ -336,26 +353,29 @@ def element_aero_kernel(
                     scratch[c, 11, 3] += mx * (db0.dot(da2) + bv[0] * sn)
                     scratch[c, 11, 4] += mx * (db1.dot(da2) - bv[0] * cs)
                     scratch[c, 11, 5] += mx * (db2.dot(da2) - bv.dot(av))
-                    # project: Q += w S^T G, K += w S^T dG/dz S, C += w S^T dG/dz_dot S
-                    for a_ in range(15):
-                        acc = 0.0
-                        for k in range(6):
-                            acc += shape[e, g, k, a_] * gen[k]
-                        force[c, e, a_] += wgt * acc
+                    # project: Q += w S^T G, K += w S^T dG/dz S, C += w S^T dG/dz_dot S. Row k of S is
+                    # nonzero only on its DOF group (u: 0-3, v and v': 4-7, w and w': 8-11, phi: 12-14)
+                    for k in range(6):
+                        first, count = _dof_group(k)
+                        for i in range(count):
+                            force[c, e, first + i] += wgt * shape[e, g, k, first + i] * gen[k]
                     for t in ti.static(range(2)):
                         # rows 18..23: (dG/dz S) or (dG/dz_dot S), [6, 15]
                         for k in range(6):
                             for b_ in range(15):
-                                acc = 0.0
-                                for l in range(6):
-                                    acc += scratch[c, 6 + 6 * t + k, l] * shape[e, g, l, b_]
-                                scratch[c, 18 + k, b_] = acc
-                        for a_ in range(15):
-                            for b_ in range(15):
-                                acc = 0.0
-                                for k in range(6):
-                                    acc += shape[e, g, k, a_] * scratch[c, 18 + k, b_]
-                                if t == 0:
-                                    stiffness[c, e, a_, b_] += wgt * acc
-                                else:
-                                    damping[c, e, a_, b_] += wgt * acc
+                                scratch[c, 18 + k, b_] = 0.0
+                            for l in range(6):
+                                m_kl = scratch[c, 6 + 6 * t + k, l]
+                                if m_kl != 0.0:
+                                    first, count = _dof_group(l)
+                                    for i in range(count):
+                                        scratch[c, 18 + k, first + i] += m_kl * shape[e, g, l, first + i]
+                        for k in range(6):
+                            first, count = _dof_group(k)
+                            for i in range(count):
+                                s_ka = wgt * shape[e, g, k, first + i]
+                                for b_ in range(15):
+                                    if t == 0:
+                                        stiffness[c, e, first + i, b_] += s_ka * scratch[c, 18 + k, b_]
+                                    else:
+                                        damping[c, e, first + i, b_] += s_ka * scratch[c, 18 + k, b_]

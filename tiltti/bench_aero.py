@@ -65,6 +65,34 @@ def run(args) -> int:
     print(f"  ratio numpy / Taichi:              {time_numpy / time_taichi:9.2f} x   (target >= 3; "
           f"max relative difference {error:.1e})")
 
+    # generalized forces and tangents of 15-DOF elements: 3 blades x 5 elements per case
+    n_element = description.blades * 5
+    xi, w = np.polynomial.legendre.leggauss(description.gauss_points)
+    length = np.tile(np.full(5, 0.116), description.blades)
+    starts = np.tile(0.145 + 0.116 * np.arange(5), description.blades)
+    element_args = dict(
+        length=length, xi=0.5 + 0.5 * xi, weights=0.5 * w,
+        section_angle=collective[:, None, None] + np.zeros((1, n_element, xi.size)), chord=description.chord,
+        ac_offset=description.ac_offset, root_position=np.stack([starts, 0 * starts, 0 * starts], -1),
+        frame_angular_velocity=np.array([0.0, 0.0, description.rotor_speed]),
+        frame_origin_velocity=np.zeros(3),
+        air_velocity=np.zeros((n, n_element, xi.size, 3)) + (-airspeed)[:, None, None, None] * np.array([0, 0, 1.0]),
+        density=description.density, speed_of_sound=description.speed_of_sound,
+    )
+    q = rng.normal(scale=1e-3, size=(n, n_element, 15))
+    q_dot = rng.normal(scale=1e-2, size=(n, n_element, 15))
+    numpy_args = dict(element_args, length=np.broadcast_to(length, (n, n_element)),
+                      section_angle=element_args["section_angle"][..., :] + 0.0,
+                      root_position=np.broadcast_to(element_args["root_position"], (n, n_element, 3)),
+                      frame_angular_velocity=np.broadcast_to(element_args["frame_angular_velocity"], (n, n_element, 3)),
+                      frame_origin_velocity=np.zeros((n, n_element, 3)))
+    aero.element_aero_forces_taichi(packed, **element_args, q=q, q_dot=q_dot)  # compile / warm the cache
+    repeats = max(1, args.repeats // 4)
+    time_numpy = _best_time(lambda: aero.element_aero_forces(airfoil, **numpy_args, q=q, q_dot=q_dot), repeats)
+    time_taichi = _best_time(lambda: aero.element_aero_forces_taichi(packed, **element_args, q=q, q_dot=q_dot), repeats)
+    print(f"  element generalized forces + tangents, {n} x {n_element} elements: numpy {time_numpy * 1e3:.1f} ms, "
+          f"Taichi {time_taichi * 1e3:.1f} ms, ratio {time_numpy / time_taichi:.2f} x")
+
     sweeps = np.array(list(planforms.values()))
     trim_speeds = np.linspace(20.0, 200.0, n) * trim.KNOT
     rotor_speed = np.linspace(950.0, 1150.0, n)[rng.permutation(n)] * np.pi / 30.0
