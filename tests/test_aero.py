@@ -454,3 +454,10 @@ def test_taichi_element_aero_matches_numpy(taichi_runtime):
     force, stiffness, _ = aero.element_aero_forces_taichi(airfoil, **padded, q=q, q_dot=q_dot)
     reference = aero.element_aero_forces(airfoil, **padded, q=q[1], q_dot=q_dot[1])
     np.testing.assert_allclose(force[1], reference.force, atol=1e-13 * np.abs(reference.force).max())
+
+
+def test_structural_configuration_is_not_a_rotor_aero_description():
+    from tiltti import config
+
+    with pytest.raises(ValueError, match=r"mtr_blade.toml: .*no such field"):
+        aero.load_rotor_aero(config.builtin_model_path("mtr_blade"))

@@ -302,6 +302,20 @@ def _require(source: str, field: str, value, ok: bool, allowed: str) -> None:
 
 def rotor_aero_from_dict(data: dict, source: str = "<dict>") -> tuple[RotorAeroDescription, dict[str, float]]:
     """Build a :class:`RotorAeroDescription` and the planforms (name -> tip sweep, rad) from TOML data."""
+    allowed_fields = {
+        "": ("name", "rotor", "blade", "planforms", "air"),
+        "rotor": ("blades", "radius_m", "rotor_speed_rpm"),
+        "blade": ("chord_m", "airfoil", "root_cutout_r_over_R", "panel_edges_r_over_R", "gauss_points_per_panel",
+                  "twist_r_over_R", "twist_deg", "sweep_start_r_over_R", "ac_ahead_of_pitch_axis_m", "tip_loss"),
+        "air": ("density_kg_m3", "speed_of_sound_m_s"),
+    }
+    for section, names in allowed_fields.items():
+        table = data if not section else data.get(section, {})
+        for key in table:
+            if key not in names:
+                field = f"{section}.{key}" if section else key
+                raise ValueError(f"{source}: {field} = {table[key]!r}; allowed: no such field in a rotor "
+                                 f"aerodynamic description; fields here are {', '.join(names)}")
     rotor = data.get("rotor", {})
     blade = data.get("blade", {})
     air = data.get("air", {})

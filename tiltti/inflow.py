@@ -18,8 +18,8 @@ with ``v`` the induced velocity, positive against the thrust direction (it adds 
 
 Solution method: in axial flow (``V_e = 0``) the closed-form root of the quadratic
 ``v (V_a + v) = T / (2 rho A)``, ``v = -V_a/2 + sqrt(V_a^2/4 + T/(2 rho A))`` (the root that is
-continuous through ``T = 0``); with edgewise flow, Newton iteration on the quartic from that axial
-root (monotone convergence on the physical branch). The coupled blade-element-momentum problem
+continuous through ``T = 0``); with edgewise flow, Newton iteration on Glauert's equation started
+from that axial root (a few iterations to 1e-13; the tests check the converged residual). The coupled blade-element-momentum problem
 (thrust depends on inflow) is solved by :func:`solve_uniform_inflow` (safeguarded secant
 iteration on the inflow) or, inside the trim, by Newton on inflow and controls together
 (``tiltti.trim``).
