@@ -540,3 +540,57 @@ def test_result_converts_to_xarray():
     assert ds["q1"].shape == (1, 3)
     np.testing.assert_allclose(ds["time"].values, [0.0, 0.5, 1.0])
     assert ds["status"].values.tolist() == [0]
+
+
+# ---------------------------------------------------------------------------------------------
+# MTR-class wing + pylon: free decay against modal analysis and the Caughey targets
+
+
+def identify_single_mode(signal: np.ndarray, dt: float) -> tuple[float, float]:
+    """Natural frequency (Hz) and damping ratio of a sampled single damped mode.
+
+    A decaying cosine sampled at ``dt`` obeys ``x_{n+2} = s x_{n+1} - p x_n`` exactly with roots
+    ``exp(lambda dt)``; the least-squares recurrence gives ``lambda`` (Prony's method of order 2).
+    """
+    lhs = np.stack([signal[1:-1], -signal[:-2]], axis=1)
+    s, p = np.linalg.lstsq(lhs, signal[2:], rcond=None)[0]
+    root = np.roots([1.0, -s, p])
+    lam = np.log(root[np.argmax(root.imag)]) / dt
+    return abs(lam) / (2 * np.pi), -lam.real / abs(lam)
+
+
+@pytest.mark.parametrize("rho_inf", [1.0, 0.9])
+def test_mtr_wing_pylon_free_decay_matches_modes_and_caughey_targets(taichi_runtime, rho_inf):
+    from tiltti.config import builtin_model_path, load_configuration
+    from tiltti.modes import modal_analysis
+    from tiltti.structure import wing_model
+
+    config = load_configuration(builtin_model_path("mtr_wing"))
+    wing = wing_model(config)
+    targets = config.wing.structural_damping  # beam, chord, torsion: frequency and damping ratio
+    modes = modal_analysis(wing.mass, wing.stiffness, wing.dof_kind, count=3)
+    n = wing.mass.shape[0]
+    # release from the static deflection under tip loads (last node: u, v, v', w, w', phi)
+    tip_load = np.zeros(n)
+    tip_load[n - 5], tip_load[n - 3], tip_load[n - 1] = 200.0, 200.0, 20.0  # N, N, N m
+    q0 = np.linalg.solve(wing.stiffness, tip_load)
+    # channels: modal coordinates phi_k^T M q of the undamped modes (Caughey damping is
+    # classical, so each is a single damped mode); 100 steps per torsion period
+    dt = 1.0 / (100 * targets[2].frequency_hz)
+    model = linear_model(wing.mass, wing.damping + wing.gyroscopic, wing.stiffness)
+    filters = modes.shapes.T @ wing.mass
+    r = integrate(model, GeneralizedAlpha(rho_inf), TimeGrid(0.0, dt, 2000), q0, 0.0,
+                  newton=Newton(fixed_iterations=2),  # linear: the first update is exact
+                  save=SaveAt(q_weights=filters, qdot_weights=np.zeros_like(filters),
+                              names=("beam", "chord", "torsion")),
+                  backend="taichi", linear_solver="dense")
+    assert r.status_names == ["ok"]
+    assert modes.labels == ("flap", "lag", "torsion")
+    for k, target in enumerate(targets):
+        frequency, damping_ratio = identify_single_mode(r.channels[0, :, k], dt)
+        # issue 3 tolerances: 0.5 % in frequency, 0.05 % of critical in damping. The scheme's own
+        # errors at Omega h <= 2 pi / 100 are ~(Omega h)^2 / 12 = 3e-4 in period and, for
+        # rho_inf = 0.9, below 1e-4 of critical in numerical damping.
+        assert frequency == pytest.approx(modes.frequency_hz[k], rel=5e-3)
+        assert frequency == pytest.approx(target.frequency_hz, rel=5e-3)
+        assert abs(damping_ratio - target.damping_ratio) < 5e-4, (k, damping_ratio)

@@ -27,6 +27,9 @@ per-case scales. The hub carries its own diagonal mass, damping and stiffness.
 
 import argparse
 import functools
+import os
+import subprocess
+import sys
 import time
 
 import numpy as np
@@ -207,7 +210,7 @@ def _make_numpy_residual(n_wing_elements: int, n_blade_elements: int, n_blades: 
             + np.einsum("esi,bes->bei", el["G"], k3 * strain**3)
             - force * el["f"][None]
         )
-        k_nl = np.einsum("esi,bes,esj->beij", el["G"], 3.0 * k3 * strain**2, el["G"])
+        k_nl = np.einsum("esi,bes,esj->beij", el["G"], 3.0 * k3 * strain**2, el["G"], optimize=True)
         residual = np.zeros((n_cases, n + 1))
         np.add.at(residual.T, dofs.ravel(), r_e.reshape(n_cases, -1).T)
         residual[:, hub] += np.einsum("eij,bei->bj", el["T"], r_e)
@@ -370,15 +373,35 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
     parser.add_argument("--no-dense", action="store_true", help="skip the dense Taichi LU")
 
 
-def _time_run(model, q0, steps, backend, linear_solver) -> tuple[float, object]:
+def _time_run(model, q0, steps, backend, linear_solver) -> float:
+    """Wall time (s) of ``steps`` steps of the bench setting (2 Newton iterations per step)."""
     newton = Newton(fixed_iterations=2)
     save = SaveAt.dofs(model.n_dofs, [layout(6, 5, 3)["hub0"]], every=10)
     start = time.perf_counter()
-    result = integrate(
+    integrate(
         model, GeneralizedAlpha(0.8), TimeGrid(0.0, 5.0e-4, steps), q0, 0.0, newton=newton,
         save=save, backend=backend, linear_solver=linear_solver,
     )
-    return time.perf_counter() - start, result
+    return time.perf_counter() - start
+
+
+def numpy_rate(n_cases: int, steps: int) -> float:
+    """Configuration-steps per second of the numpy reference integrator on the bench system."""
+    model = structured_system(n_cases)
+    return n_cases * steps / _time_run(model, initial_state(model), steps, "numpy", "dense")
+
+
+def _numpy_rate_one_blas_thread(n_cases: int, steps: int) -> float:
+    """:func:`numpy_rate` in a subprocess whose BLAS runs on one thread (BLAS threads fight
+    over a loaded 2-core machine; the faster of the two numpy figures is the baseline)."""
+    env = dict(os.environ, OPENBLAS_NUM_THREADS="1", OMP_NUM_THREADS="1", MKL_NUM_THREADS="1")
+    code = (
+        "from tiltti.bench_integrate import numpy_rate; "
+        f"print(numpy_rate({n_cases}, {steps}))"
+    )
+    out = subprocess.run([sys.executable, "-c", code], env=env, capture_output=True, text=True,
+                         check=True)
+    return float(out.stdout.strip().splitlines()[-1])
 
 
 def run(args: argparse.Namespace) -> int:
@@ -389,25 +412,28 @@ def run(args: argparse.Namespace) -> int:
     batches = [int(b) for b in str(args.batches).split(",") if b.strip()]
     print(f"synthetic tiltrotor-structured system: {layout(6, 5, 3)['n_dofs']} DOFs, "
           f"2 Newton iterations per step, Taichi threads = {settings.threads}")
-    print("(shared machine: figures are noisy; ratios come from the same run)")
+    print("(shared machine: figures are noisy; ratios come from the same run; numpy = the faster "
+          "of default BLAS threads and one BLAS thread)")
     warm = structured_system(1)
     q_warm = initial_state(warm)
     solvers = ["structured"] + ([] if args.no_dense else ["dense"])
     for linear_solver in solvers:  # compile (or load from the offline cache) outside the timing
         _time_run(warm, q_warm, 1, "taichi", linear_solver)
-    print(f"{'B':>5} {'structured':>12} {'dense LU':>12} {'numpy':>12}   "
+    print(f"{'B':>5} {'structured':>11} {'dense LU':>9} {'numpy':>8} {'numpy 1thr':>10}  "
           f"{'struct/numpy':>12} {'struct/dense':>12}   (configuration-steps / s)")
     for n_cases in batches:
         model = structured_system(n_cases)
         q0 = initial_state(model)
         rates = {}
         for linear_solver in solvers:
-            wall, _ = _time_run(model, q0, args.steps, "taichi", linear_solver)
-            rates[linear_solver] = n_cases * args.steps / wall
-        wall, _ = _time_run(model, q0, args.numpy_steps, "numpy", "dense")
-        rates["numpy"] = n_cases * args.numpy_steps / wall
+            rates[linear_solver] = n_cases * args.steps / _time_run(
+                model, q0, args.steps, "taichi", linear_solver
+            )
+        numpy_default = numpy_rate(n_cases, args.numpy_steps)
+        numpy_single = _numpy_rate_one_blas_thread(n_cases, args.numpy_steps)
+        baseline = max(numpy_default, numpy_single)
         dense = rates.get("dense", float("nan"))
-        print(f"{n_cases:>5} {rates['structured']:>12.0f} {dense:>12.0f} {rates['numpy']:>12.0f}   "
-              f"{rates['structured'] / rates['numpy']:>12.1f} {rates['structured'] / dense:>12.1f}",
-              flush=True)
+        print(f"{n_cases:>5} {rates['structured']:>11.0f} {dense:>9.0f} {numpy_default:>8.0f} "
+              f"{numpy_single:>10.0f}  {rates['structured'] / baseline:>12.1f} "
+              f"{rates['structured'] / dense:>12.1f}", flush=True)
     return 0
