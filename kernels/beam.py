@@ -88,6 +88,7 @@ mat10x4 = ti.types.matrix(N_COORD, 4, ti.f64)
 mat12x6 = ti.types.matrix(12, 6, ti.f64)
 mat3x10 = ti.types.matrix(3, N_COORD, ti.f64)
 mat3x15 = ti.types.matrix(3, N_DOF, ti.f64)
+mat10x15 = ti.types.matrix(N_COORD, N_DOF, ti.f64)
 mat30x10 = ti.types.matrix(30, N_COORD, ti.f64)
 
 
@@ -396,17 +397,24 @@ def element_tangents(b, e, lengths: ti.template(), sections: ti.template(), fram
                 for k in ti.static(_ROWS10[ga]):
                     acc += shape[k, ja] * f10[k]
                 force[b, e, _FIRST[ga] + ja] += weight * acc
-        # S^T matrix S over the DOF groups (only nonzero shape functions), M, C, K in turn
+        # S^T matrix S for M, C, K in turn, in two steps over the DOF groups (only nonzero shape
+        # functions): right = matrix S (10 x 15), then S^T right
         for which in range(3):
+            right = mat10x15(0.0)
+            for gc in ti.static(range(4)):
+                for jc in range(_SIZE[gc]):
+                    for k in ti.static(range(N_COORD)):
+                        acc = 0.0
+                        for l in ti.static(_ROWS10[gc]):
+                            acc += stacked[10 * which + k, l] * shape[l, jc]
+                        right[k, _FIRST[gc] + jc] = acc
             for ga in ti.static(range(4)):
-                for gc in ti.static(range(4)):
-                    for ja in range(_SIZE[ga]):
-                        for jc in range(_SIZE[gc]):
-                            acc = 0.0
-                            for k in ti.static(_ROWS10[ga]):
-                                for l in ti.static(_ROWS10[gc]):
-                                    acc += shape[k, ja] * stacked[10 * which + k, l] * shape[l, jc]
-                            tangents[b, e, which, _FIRST[ga] + ja, _FIRST[gc] + jc] += weight * acc
+                for ja in range(_SIZE[ga]):
+                    for c in range(N_DOF):
+                        acc = 0.0
+                        for k in ti.static(_ROWS10[ga]):
+                            acc += shape[k, ja] * right[k, c]
+                        tangents[b, e, which, _FIRST[ga] + ja, c] += weight * acc
 
 
 @ti.kernel

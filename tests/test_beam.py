@@ -15,6 +15,7 @@ from tiltti.beam import (
     SectionProperties,
     assemble_beam,
     beam_dof_map,
+    distributed_load_vector,
     element_matrices,
     gauss_rule,
     interpolate_sections,
@@ -22,10 +23,12 @@ from tiltti.beam import (
     n_beam_dofs,
     node_dofs,
     reference_shape_table,
+    scatter_vector,
     rigid_body_matrices,
     section_elastic,
     section_inertia,
     shape_matrix,
+    steady_state,
     uniform_mesh,
 )
 from tiltti.bench_assembly import random_sections
@@ -515,3 +518,28 @@ def test_tip_mass_cantilever_frequency_equation():
 
     lam = brentq(equation, 0.5, 1.875)
     assert flap == pytest.approx(lam**2 * np.sqrt(1e8 / (100.0 * LENGTH**4)), rel=1e-6)
+
+
+def test_static_deflections_under_weight_and_tip_force():
+    # Euler-Bernoulli cantilever: uniform load p gives w_tip = p L^4 / (8 EI), a tip force P gives
+    # P L^3 / (3 EI); cubic Hermite elements are nodally exact for both (4 elements). The loads are
+    # small (tip slope ~1e-4), so the moderate-deflection terms change w_tip by ~1e-8: rtol 1e-6.
+    # Weight enters as the origin acceleration a_O = -g (here z up: a_O = (0, 0, 9.81)); the same
+    # load given as a distributed force gives the same residual.
+    n, length, ei, m, g = 4, 2.0, 1e6, 3.0, 9.81
+    props = {**UNIFORM, "mass_per_length": m, "flap_stiffness": ei, "mass_radius_thickness": 0.0}
+    mesh = uniform_mesh(length, n, **props)
+    tip_w = node_dofs(n, n)[3]
+    weight = FrameMotion(origin_acceleration=[0.0, 0.0, g])
+    q = steady_state(mesh, weight)
+    assert q[tip_w] == pytest.approx(-m * g * length**4 / (8 * ei), rel=1e-6)
+    loads = np.zeros((n, mesh.rule.size, 6))
+    loads[..., 2] = -m * g
+    gravity_as_load = scatter_vector(distributed_load_vector(mesh.element_lengths, loads, mesh.rule),
+                                     mesh.dof_map, mesh.n_dofs)
+    np.testing.assert_allclose(assemble_beam(mesh, weight, np.zeros(mesh.n_dofs)).force,
+                               -gravity_as_load, rtol=0, atol=1e-12 * m * g * length)
+    tip_force = np.zeros(mesh.n_dofs)
+    tip_force[tip_w] = 50.0
+    q = steady_state(mesh, FrameMotion(), applied=tip_force)
+    assert q[tip_w] == pytest.approx(50.0 * length**3 / (3 * ei), rel=1e-6)

@@ -50,6 +50,9 @@ Element residual ``R(q, q_dot, q_ddot) = f_inertia + f_elastic - f_applied``; it
 geometric, centrifugal) are derived analytically and checked against central differences in
 ``tests/test_beam.py``.
 
+Loads per unit length at the Gauss points become element forces with
+:func:`distributed_load_vector`.
+
 Global beams: :class:`BeamMesh` (element lengths, sections at Gauss points, rigid bodies at
 nodes), :func:`beam_dof_map`, :func:`assemble_beam`, :func:`steady_state` (Newton) and
 :func:`linearize_beam` (M, G, K about the steady state).
@@ -722,6 +725,37 @@ def element_matrices(
         damping=project(inertia.damping),
         stiffness=project(None, stiffness_z),
     )
+
+
+def distributed_load_vector(
+    length: np.ndarray, section_loads: np.ndarray, rule: GaussRule | None = None
+) -> np.ndarray:
+    """Generalized element force of loads per unit length given at the Gauss points.
+
+    Parameters
+    ----------
+    length:
+        Element lengths (...), m.
+    section_loads:
+        (..., G, 6): work-conjugates of the kinematic coordinates ``(u, v, w, v', w', phi)``
+        per unit length: forces ``(f_x, f_y, f_z)`` (N/m) in the frame, the bending moments
+        conjugate to the slopes (N m/m; usually 0) and the torsional moment ``m_x`` (N m/m).
+    rule:
+        The Gauss rule of the loads (default :func:`gauss_rule`).
+
+    Returns
+    -------
+    ndarray (..., 15)
+        ``int S^T f dx`` (virtual work ``dW = int f . dz dx``): add it to ``applied``.
+    """
+    rule = rule or gauss_rule()
+    length = np.asarray(length, dtype=float)
+    loads = np.asarray(section_loads, dtype=float)
+    if loads.shape[-2:] != (rule.size, 6):
+        raise ValueError(f"section_loads: shape {loads.shape} must end in ({rule.size}, 6)")
+    shape = shape_matrix(rule.points, length)[..., :6, :]
+    weights = rule.weights * length[..., None]
+    return np.einsum("...g,...gka,...gk->...a", weights, shape, loads)
 
 
 def rigid_body_matrices(

@@ -195,9 +195,16 @@ def run(args: argparse.Namespace) -> int:
         max(np.abs(out[1][:, :, w] - reference_tangents[:, :, w]).max()
             / np.abs(reference_tangents[:, :, w]).max() for w in range(3)),
     )
+    from tiltti.kernels.beam import scatter_banded
+
+    n_dofs = batch.states.shape[-1]
+    scatter_banded(*out, batch.dof_map, n_dofs)  # compile
+    scatter_seconds = _best_time(lambda: scatter_banded(*out, batch.dof_map, n_dofs), args.repeats)
     taichi_rate, numpy_rate = n_elements / taichi_seconds, n_elements / numpy_seconds
     print(f"  Taichi kernel : {taichi_seconds * 1e3:9.1f} ms  {taichi_rate:12.0f} elements/s")
     print(f"  numpy einsum  : {numpy_seconds * 1e3:9.1f} ms  {numpy_rate:12.0f} elements/s")
+    print(f"  + banded scatter of force, M, C, K into [B, 3, n, 29] (Taichi): "
+          f"{scatter_seconds * 1e3:.1f} ms ({n_elements / scatter_seconds:.0f} elements/s)")
     print(f"  ratio Taichi / numpy: {taichi_rate / numpy_rate:.1f}x (target >= 3x)")
     print(f"  largest difference Taichi vs numpy (relative to each array's max): {difference:.1e}")
     return 0
