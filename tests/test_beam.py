@@ -362,20 +362,20 @@ def dofs_of(n_elements: int, kinds: tuple[str, ...]) -> np.ndarray:
 def test_nonrotating_uniform_cantilever_closed_forms():
     # Euler-Bernoulli flap/lag (lambda_1 = 1.8751041^2 = 3.5160153), St-Venant torsion and bar
     # axial modes pi/2. Flap/lag use zero bending rotary inertia (closed forms have none); 10
-    # elements of cubic Hermite give the first mode to ~1e-7 (rate h^4 on the eigenvalue), the
-    # quadratic torsion and cubic axial elements to < 1e-6: tolerance 1e-6 relative for mode 1;
-    # the second torsion mode (quadratic elements, h^4 with 3x the wavenumber) to 1e-4.
+    # elements of cubic Hermite give the first mode to 8.5e-7 (rate h^4, measured 3.3e-5 / 2.1e-6
+    # at 4 / 8 elements), quadratic torsion to 4e-7, cubic axial to 1e-10: tolerance 2e-6 for
+    # mode 1; the second torsion mode (h^4 with 3x the wavenumber) to 1e-4.
     n = 10
     props = {**UNIFORM, "mass_radius_thickness": 0.0, "axial_stiffness": 1e10}
     lin = linearize_beam(uniform_mesh(LENGTH, n, **props), FrameMotion())
     m, L = props["mass_per_length"], LENGTH
     flap = block_frequencies(lin, dofs_of(n, ("w",)))[0]
-    assert flap == pytest.approx(3.5160153 * np.sqrt(1e8 / (m * L**4)), rel=1e-6)
+    assert flap == pytest.approx(3.5160153 * np.sqrt(1e8 / (m * L**4)), rel=2e-6)
     # lag (v) has the chordwise rotary inertia m k_c^2 here; it is coupled to nothing else
     torsion_inertia = m * (0.3**2 + 0.0**2)
     torsion = block_frequencies(lin, dofs_of(n, ("phi",)))
     torsion_exact = np.array([1, 3]) * np.pi / 2 * np.sqrt(1e5 / (torsion_inertia * L**2))
-    assert torsion[0] == pytest.approx(torsion_exact[0], rel=1e-6)
+    assert torsion[0] == pytest.approx(torsion_exact[0], rel=2e-6)
     assert torsion[1] == pytest.approx(torsion_exact[1], rel=1e-4)
     axial = block_frequencies(lin, dofs_of(n, ("u",)))
     np.testing.assert_allclose(axial[:2], np.array([1, 3]) * np.pi / 2 * np.sqrt(
@@ -383,7 +383,28 @@ def test_nonrotating_uniform_cantilever_closed_forms():
     props_lag = {**props, "mass_radius_chordwise": 0.0, "mass_radius_thickness": 0.3}
     lin = linearize_beam(uniform_mesh(LENGTH, n, **props_lag), FrameMotion())
     lag = block_frequencies(lin, dofs_of(n, ("v",)))[0]
-    assert lag == pytest.approx(3.5160153 * np.sqrt(1e9 / (m * L**4)), rel=1e-6)
+    assert lag == pytest.approx(3.5160153 * np.sqrt(1e9 / (m * L**4)), rel=2e-6)
+
+
+def test_convergence_rates_under_mesh_refinement():
+    # Eigenvalue error of conforming elements of degree p converges as h^(2 (p + 1 - k)) for an
+    # operator of order 2k: Hermite cubic bending (p = 3, k = 2) and quadratic torsion (p = 2,
+    # k = 1): frequency error rate 4; cubic axial (p = 3, k = 1): rate 6. The observed order
+    # between 4 and 8 elements must be within 0.3 of these.
+    props = {**UNIFORM, "mass_radius_thickness": 0.0, "axial_stiffness": 1e10}
+    m, L = props["mass_per_length"], LENGTH
+    exact = {"w": 3.5160152966 * np.sqrt(1e8 / (m * L**4)),
+             "phi": np.pi / 2 * np.sqrt(1e5 / (m * 0.3**2 * L**2)),
+             "u": np.pi / 2 * np.sqrt(1e10 / (m * L**2))}
+    errors = {kind: [] for kind in exact}
+    for n in (4, 8):
+        lin = linearize_beam(uniform_mesh(LENGTH, n, **props), FrameMotion())
+        for kind, value in exact.items():
+            errors[kind].append(block_frequencies(lin, dofs_of(n, (kind,)))[0] / value - 1)
+    for kind, rate in (("w", 4), ("phi", 4), ("u", 6)):
+        coarse, fine = errors[kind]
+        assert coarse > fine > 0  # conforming Rayleigh-Ritz: frequencies converge from above
+        assert np.log2(coarse / fine) == pytest.approx(rate, abs=0.3), kind
 
 
 WRIGHT_1982 = np.array([  # Omega, flap 1-3 (rad/s); /work/shared/reference/rotating_beam_flap_wright1982.csv
