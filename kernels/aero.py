@@ -35,9 +35,10 @@ def _cell(grid: ti.template(), k: ti.i32, n: ti.i32, x: ti.f64):
 
 
 @ti.func
-def _lookup(alpha_grid: ti.template(), mach_grid: ti.template(), counts: ti.template(),
-            values: ti.template(), k: ti.i32, alpha_deg: ti.f64, mach: ti.f64) -> ti.f64:
-    """Bilinear table value of coefficient ``k`` (0 lift, 1 drag, 2 moment)."""
+def _lookup_with_slopes(alpha_grid: ti.template(), mach_grid: ti.template(), counts: ti.template(),
+                        values: ti.template(), k: ti.i32, alpha_deg: ti.f64, mach: ti.f64):
+    """Bilinear value of coefficient ``k``, its alpha slope (per degree) and Mach slope; slopes are
+    zero where the query is edge-held (numpy reference: ``tiltti.aero.airfoil_lookup``)."""
     n_alpha = counts[k, 0]
     n_mach = counts[k, 1]
     ia, ta = _cell(alpha_grid, k, n_alpha, alpha_deg)
@@ -46,7 +47,16 @@ def _lookup(alpha_grid: ti.template(), mach_grid: ti.template(), counts: ti.temp
     jm = ti.min(im + 1, n_mach - 1)
     low_alpha = (1.0 - tm) * values[k, ia, im] + tm * values[k, ia, jm]
     high_alpha = (1.0 - tm) * values[k, ja, im] + tm * values[k, ja, jm]
-    return (1.0 - ta) * low_alpha + ta * high_alpha
+    value = (1.0 - ta) * low_alpha + ta * high_alpha
+    slope_alpha = 0.0
+    if n_alpha > 1 and alpha_deg >= alpha_grid[k, 0] and alpha_deg <= alpha_grid[k, n_alpha - 1]:
+        slope_alpha = (high_alpha - low_alpha) / (alpha_grid[k, ja] - alpha_grid[k, ia])
+    slope_mach = 0.0
+    if n_mach > 1 and mach >= mach_grid[k, 0] and mach <= mach_grid[k, n_mach - 1]:
+        low_mach = (1.0 - ta) * values[k, ia, im] + ta * values[k, ja, im]
+        high_mach = (1.0 - ta) * values[k, ia, jm] + ta * values[k, ja, jm]
+        slope_mach = (high_mach - low_mach) / (mach_grid[k, jm] - mach_grid[k, im])
+    return value, slope_alpha, slope_mach
 
 
 @ti.kernel
@@ -92,9 +102,9 @@ def section_loads_kernel(
             alpha_deg = alpha * (180.0 / 3.141592653589793)
             alpha_deg = alpha_deg + 180.0
             alpha_deg = alpha_deg - 360.0 * ti.floor(alpha_deg / 360.0) - 180.0
-            cl = _lookup(alpha_grid, mach_grid, counts, values, 0, alpha_deg, mach)
-            cd = _lookup(alpha_grid, mach_grid, counts, values, 1, alpha_deg, mach)
-            cm = _lookup(alpha_grid, mach_grid, counts, values, 2, alpha_deg, mach)
+            cl, _cla, _clm = _lookup_with_slopes(alpha_grid, mach_grid, counts, values, 0, alpha_deg, mach)
+            cd, _cda, _cdm = _lookup_with_slopes(alpha_grid, mach_grid, counts, values, 1, alpha_deg, mach)
+            cm, _cma, _cmm = _lookup_with_slopes(alpha_grid, mach_grid, counts, values, 2, alpha_deg, mach)
             k = 0.5 * rho * c
             cl_eff = cl * lift_factor[case, p]
             fy = k * speed * (cl_eff * wz + cd * wy)
@@ -108,31 +118,6 @@ def section_loads_kernel(
             state[case, p, 2] = cl
             state[case, p, 3] = cd
             state[case, p, 4] = cm
-
-
-@ti.func
-def _lookup_with_slopes(alpha_grid: ti.template(), mach_grid: ti.template(), counts: ti.template(),
-                        values: ti.template(), k: ti.i32, alpha_deg: ti.f64, mach: ti.f64):
-    """Bilinear value of coefficient ``k``, its alpha slope (per degree) and Mach slope; slopes are
-    zero where the query is edge-held (numpy reference: ``tiltti.aero.airfoil_lookup``)."""
-    n_alpha = counts[k, 0]
-    n_mach = counts[k, 1]
-    ia, ta = _cell(alpha_grid, k, n_alpha, alpha_deg)
-    im, tm = _cell(mach_grid, k, n_mach, mach)
-    ja = ti.min(ia + 1, n_alpha - 1)
-    jm = ti.min(im + 1, n_mach - 1)
-    low_alpha = (1.0 - tm) * values[k, ia, im] + tm * values[k, ia, jm]
-    high_alpha = (1.0 - tm) * values[k, ja, im] + tm * values[k, ja, jm]
-    value = (1.0 - ta) * low_alpha + ta * high_alpha
-    slope_alpha = 0.0
-    if n_alpha > 1 and alpha_deg >= alpha_grid[k, 0] and alpha_deg <= alpha_grid[k, n_alpha - 1]:
-        slope_alpha = (high_alpha - low_alpha) / (alpha_grid[k, ja] - alpha_grid[k, ia])
-    slope_mach = 0.0
-    if n_mach > 1 and mach >= mach_grid[k, 0] and mach <= mach_grid[k, n_mach - 1]:
-        low_mach = (1.0 - ta) * values[k, ia, im] + ta * values[k, ja, im]
-        high_mach = (1.0 - ta) * values[k, ia, jm] + ta * values[k, ja, jm]
-        slope_mach = (high_mach - low_mach) / (mach_grid[k, jm] - mach_grid[k, im])
-    return value, slope_alpha, slope_mach
 
 
 @ti.func
