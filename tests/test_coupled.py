@@ -193,6 +193,40 @@ def _blade_on_stations(stations_m, mass=0.8, scale=1.0):
     return BeamMesh(lengths, sections, rule, True)
 
 
+def _mtr_like_aero(blade_scale=1e3, airspeed=40.0, wing_elements=1, blade_elements=None,
+                   **structure_changes):
+    """A small coupled model with the MTR-class rotor aerodynamics; blade nodes on the panel
+    edges, or ``blade_elements`` equal elements (panels then split at element ends)."""
+    from tiltti.aero import beam_aero_points, load_rotor_aero
+    from tiltti.c81 import shipped_airfoil
+    from tiltti.config import builtin_model_path
+    from tiltti.coupled import CoupledAero, CoupledModel
+
+    description, _ = load_rotor_aero(builtin_model_path("mtr_rotor_aero"))
+    radius = description.radius
+    hub_radius = description.root_cutout * radius
+    edges_m = np.asarray(description.panel_edges) * radius - hub_radius
+    nodes = edges_m if blade_elements is None else np.linspace(0.0, edges_m[-1], blade_elements + 1)
+    blade = _blade_on_stations(nodes, scale=blade_scale)
+    points = beam_aero_points(blade.element_lengths, edges_m, description.gauss_points)
+    r_over_R = (points.station + hub_radius) / radius
+    twist = np.interp(r_over_R, description.twist_stations, description.twist)
+    wing = _wing(elements=wing_elements)
+    wing_points = beam_aero_points(wing.element_lengths, [0.0, 0.927], 2)
+    aero_model = CoupledAero(
+        blade_airfoil=shipped_airfoil(description.airfoil), blade_points=points,
+        blade_section_angle=twist, blade_chord=np.full_like(twist, description.chord),
+        blade_ac_offset=np.zeros_like(twist), wing_airfoil=shipped_airfoil("naca0018"),
+        wing_points=wing_points, wing_section_angle=np.zeros_like(wing_points.xi),
+        wing_chord=np.full_like(wing_points.xi, 0.392), wing_ac_offset=np.zeros_like(wing_points.xi),
+        wing_loads=True, airspeed=airspeed, induced_velocity=1.5, density=description.density,
+        speed_of_sound=description.speed_of_sound)
+    changes = dict(blade_mesh=blade, hub_radius=hub_radius, precone=0.0, sweep=0.0,
+                   wing_pylon_angle=0.0, wing_mesh=wing, delta3=0.0)
+    changes.update(structure_changes)
+    return CoupledModel(_structure(**changes), aero_model), description
+
+
 def test_rotor_loads_match_the_rigid_blade_element_rotor():
     # Undeflected blades in axial flow: the coupled model's generalized aerodynamic forces on the
     # tip translation along the shaft (thrust) and on the azimuth (minus the shaft torque) must
@@ -242,3 +276,46 @@ def test_rotor_loads_match_the_rigid_blade_element_rotor():
     np.testing.assert_allclose(forces[layout.azimuth], -loads.torque[0], rtol=1e-10,
                                atol=1e-12 * abs(loads.thrust[0]) * radius)
     assert model.layout.n_dofs == layout.n_dofs
+
+
+def test_freewheeling_trim_balances_torque_and_momentum():
+    from tiltti.coupled import residual, trim_axial
+
+    model, description = _mtr_like_aero(airspeed=40.0, blade_elements=1)
+    speed = 110.0
+    trim = trim_axial(model, math.radians(40.0), speed, description.radius)
+    assert trim.converged, trim.residual_norm
+    layout = model.layout
+    rows = residual(model.__class__(model.structure, model.aero.__class__(
+        **{**model.aero.__dict__, "induced_velocity": trim.induced_velocity})),
+        trim.controls, trim.q, trim.q_dot, np.zeros(layout.n_dofs), 0.0)
+    # zero shaft torque to Newton's tolerance (scaled residual 1e-9 of the torque scale)
+    torque_scale = description.density * math.pi * description.radius**5 * speed**2
+    assert abs(rows[layout.azimuth]) < 1e-8 * torque_scale
+    area = math.pi * description.radius**2
+    momentum = 2 * description.density * area * trim.induced_velocity * (40.0 + trim.induced_velocity)
+    assert trim.thrust == pytest.approx(momentum, rel=1e-8)
+    # freewheeling at 40 m/s and 110 rad/s needs a high collective (inflow angle ~35 deg at 0.75 R)
+    assert math.radians(30.0) < trim.controls.collective < math.radians(50.0)
+
+
+def test_multiblade_system_is_time_invariant_in_axial_flow():
+    # Axial flow, isotropic hub: in multiblade coordinates the linearized matrices must not depend
+    # on the instant of linearization. The elastic wing tilts the shaft by ~1e-3 rad under the
+    # rotor loads (the flow is then not exactly axial), so the check uses a stiff wing, leaving
+    # ~1e-6 of asymmetry; FD truncation ~1e-9: tolerance 1e-5 of each matrix's scale.
+    from tiltti.coupled import multiblade_linearization, trim_axial
+
+    model, description = _mtr_like_aero(airspeed=40.0, blade_elements=1)
+    import dataclasses
+    model = dataclasses.replace(model, structure=dataclasses.replace(
+        model.structure, wing_mesh=_wing(elements=1, scale=1e4)))
+    speed = 110.0
+    trim = trim_axial(model, math.radians(40.0), speed, description.radius)
+    trimmed = dataclasses.replace(model, aero=dataclasses.replace(
+        model.aero, induced_velocity=trim.induced_velocity))
+    first = multiblade_linearization(trimmed, trim, speed, time=0.0)
+    second = multiblade_linearization(trimmed, trim, speed, time=0.0123)
+    for a, b in ((first.mass, second.mass), (first.damping, second.damping),
+                 (first.stiffness, second.stiffness)):
+        np.testing.assert_allclose(a, b, rtol=0, atol=1e-5 * np.abs(a).max())

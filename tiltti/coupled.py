@@ -593,9 +593,11 @@ def aerodynamic_forces(
     q: np.ndarray,
     q_dot: np.ndarray,
     time: float,
-) -> np.ndarray:
+    with_thrust: bool = False,
+):
     """Generalized aerodynamic forces of the coupled model (n,): blades, their hub resultants
-    through the partial velocities, and wing strips.
+    through the partial velocities, and wing strips; with ``with_thrust`` also the rotor thrust
+    (N, the blades' aerodynamic force along the shaft).
 
     Blade sections see the tunnel wind plus the uniform induced velocity along ``-y_P``, less
     their own velocity (frame motion and elastic rates); the wing sees the tunnel wind (the rotor
@@ -613,6 +615,7 @@ def aerodynamic_forces(
     mesh = structure.blade_mesh
     points = aero_model.blade_points
     parent_force = np.zeros(9)
+    hub_force = np.zeros(3)  # tunnel components
     for blade, link in zip(layout.blades, links.blades):
         air_blade = np.broadcast_to(link.rotation.T @ air, points.xi.shape + (3,))
         forces = element_aero_forces(
@@ -626,7 +629,9 @@ def aerodynamic_forces(
         _scatter(out, mesh, blade.start, forces.force)
         force, moment = element_aero_resultant(forces, mesh.element_lengths, points.weights)
         parent_force += generalized_force(link, force.sum(axis=0), moment.sum(axis=0))
+        hub_force += link.rotation @ force.sum(axis=0)
     _add_parent(out, layout, parent_force)
+    thrust = float(hub_force @ shaft)
     if aero_model.wing_loads:
         wmesh = structure.wing_mesh
         wpoints = aero_model.wing_points
@@ -638,6 +643,8 @@ def aerodynamic_forces(
             aero_model.density, aero_model.speed_of_sound,
         )
         _scatter(out, wmesh, 0, forces.force)
+    if with_thrust:
+        return out, thrust
     return out
 
 
@@ -685,22 +692,23 @@ class LinearizedSystem:
     stiffness: np.ndarray
 
 
-def linearize(residual, q, q_dot, q_ddot, position_step: float = 1e-6) -> LinearizedSystem:
+def linearize(residual, q, q_dot, q_ddot, position_step: float = 1e-6,
+              rate_step: float = 1e-5) -> LinearizedSystem:
     """Jacobians of ``residual(q, q_dot, q_ddot)`` by central differences.
 
-    The residual of a mechanical system is affine in ``q_ddot`` and quadratic in ``q_dot``
-    (Lagrange's equations), so central differences are exact there for any step: unit steps
-    keep round-off down. In ``q`` the step is ``position_step`` (1 + |q_j|), truncation
-    O(step^2).
+    Steps ``position_step (1 + |q_j|)`` and ``rate_step (1 + |q_dot_j|)`` (the quasi-steady
+    aerodynamic forces are nonlinear in both; truncation O(step^2)); the residual is affine in
+    ``q_ddot`` (inertia; the aerodynamics are quasi-steady), so a unit step is exact there and
+    keeps round-off down.
     """
     n = q.shape[0]
     mats = []
-    for slot, base_step in enumerate((position_step, 1.0, 1.0)):
+    for slot, base_step in enumerate((position_step, rate_step, None)):
         cols = np.empty((n, n))
         for j in range(n):
             args_p = [q.copy(), q_dot.copy(), q_ddot.copy()]
             args_m = [q.copy(), q_dot.copy(), q_ddot.copy()]
-            step = base_step * (1.0 + abs(args_p[slot][j])) if slot == 0 else base_step
+            step = 1.0 if base_step is None else base_step * (1.0 + abs(args_p[slot][j]))
             args_p[slot][j] += step
             args_m[slot][j] -= step
             cols[:, j] = (residual(*args_p) - residual(*args_m)) / (2.0 * step)
@@ -765,3 +773,173 @@ def kinetic_energy(structure: CoupledStructure, controls: Controls, q, q_dot, ti
     for blade, link in zip(layout.blades, links.blades):
         energy += _beam_kinetic_energy(structure.blade_mesh, link, q[blade], q_dot[blade])
     return energy
+
+
+# ---------------------------------------------------------------------------------------------
+# Trim in axial flow and the multiblade linearization
+# ---------------------------------------------------------------------------------------------
+
+
+@dataclass(frozen=True)
+class CoupledTrim:
+    """Steady rotation of the coupled model in axial flow.
+
+    Attributes
+    ----------
+    q, q_dot:
+        Reference state at ``time = 0`` (``psi = 0``, ``psi_dot = rotor speed``).
+    controls:
+        Controls with the trimmed collective.
+    induced_velocity, thrust:
+        Momentum-theory inflow (m/s) and rotor thrust (N) at the trim.
+    converged, iterations, residual_norm:
+        Newton status.
+    """
+
+    q: np.ndarray
+    q_dot: np.ndarray
+    controls: Controls
+    induced_velocity: float
+    thrust: float
+    converged: bool
+    iterations: int
+    residual_norm: float
+
+
+def _with_inflow(model: CoupledModel, induced_velocity: float) -> CoupledModel:
+    import dataclasses
+
+    return dataclasses.replace(model, aero=dataclasses.replace(model.aero, induced_velocity=induced_velocity))
+
+
+def trim_axial(
+    model: CoupledModel,
+    collective_guess: float,
+    rotor_speed: float,
+    rotor_radius: float,
+    tolerance: float = 1e-9,
+    max_iterations: int = 25,
+) -> CoupledTrim:
+    """Freewheeling (zero shaft torque) or constant-speed steady state in axial flow.
+
+    Unknowns: every DOF but the azimuth (elastic steady deflection of wing and blades, gimbal
+    tilt), the uniform induced velocity and, freewheeling, the collective (the azimuth row of the
+    residual is then the shaft-torque balance); at constant speed the collective stays at
+    ``collective_guess``. Equations: ``R(q, q_dot, 0, 0) = 0`` with ``q_dot = rotor_speed`` on the
+    azimuth (blade DOFs are rotating-frame coordinates, steady in axial flow), and momentum
+    theory ``T = 2 rho A v (V + v)``. Newton with a forward-difference Jacobian, each equation
+    scaled by its norm at the start; converged when the scaled residual is below ``tolerance``.
+    """
+    if model.aero is None:
+        raise ValueError("trim_axial: the model has no aerodynamics")
+    layout = model.layout
+    n = layout.n_dofs
+    area = math.pi * rotor_radius**2
+    aero_model = model.aero
+    free = model.structure.freewheeling
+    # unknown vector: q without the azimuth, then inflow, then (freewheeling) collective
+    keep = np.array([i for i in range(n) if i != layout.azimuth])
+
+    def unpack(x):
+        q = np.zeros(n)
+        q[keep] = x[: keep.size]
+        inflow = x[keep.size]
+        collective = x[keep.size + 1] if free else collective_guess
+        return q, inflow, collective
+
+    q_dot = np.zeros(n)
+    if free:
+        q_dot[layout.azimuth] = rotor_speed
+
+    def equations(x):
+        q, inflow, collective = unpack(x)
+        trial = _with_inflow(model, inflow)
+        controls = Controls(collective=collective)
+        structural = structural_residual(trial.structure, controls, q, q_dot, np.zeros(n), 0.0)
+        aero_force, thrust = aerodynamic_forces(trial.structure, trial.aero, controls, q, q_dot, 0.0,
+                                                with_thrust=True)
+        speed = aero_model.airspeed
+        momentum = 2.0 * aero_model.density * area * inflow * abs(speed + inflow)
+        return np.concatenate([structural - aero_force, [thrust - momentum]])
+
+    x = np.zeros(keep.size + (2 if free else 1))
+    x[keep.size] = aero_model.induced_velocity
+    if free:
+        x[keep.size + 1] = collective_guess
+    f = equations(x)
+    scale = np.maximum(np.abs(f), 1e-6 * (np.abs(f).max() + 1.0))
+    converged, iterations = False, 0
+    for iterations in range(1, max_iterations + 1):
+        jac = np.empty((f.size, x.size))
+        for j in range(x.size):
+            step = 1e-7 * (1.0 + abs(x[j]))
+            trial_x = x.copy()
+            trial_x[j] += step
+            jac[:, j] = (equations(trial_x) - f) / step
+        delta = np.linalg.solve(jac / scale[:, None], -f / scale)
+        x = x + delta
+        f = equations(x)
+        if np.max(np.abs(f / scale)) < tolerance:
+            converged = True
+            break
+    q, inflow, collective = unpack(x)
+    controls = Controls(collective=collective)
+    trimmed = _with_inflow(model, inflow)
+    _, thrust = aerodynamic_forces(trimmed.structure, trimmed.aero, controls, q, q_dot, 0.0,
+                                   with_thrust=True)
+    return CoupledTrim(q, q_dot, controls, float(inflow), float(thrust), converged, iterations,
+                       float(np.max(np.abs(f / scale))))
+
+
+def multiblade_transform(layout: CoupledLayout, azimuth: float, rotor_speed: float):
+    """``q = T x``, ``T_dot``, ``T_ddot`` for blade DOFs to multiblade coordinates at ``azimuth``.
+
+    For each blade DOF ``j``: ``q_kj = x_0j + x_cj cos psi_k + x_sj sin psi_k`` with
+    ``psi_k = psi + 2 pi k / N``, ``psi = azimuth`` advancing at ``rotor_speed`` (Johnson,
+    *Rotorcraft Aeromechanics*, sec. 16.3). Three blades: the transform is square; with more
+    blades the differential and reactionless coordinates are not included and ``N`` must be 3.
+    Fixed-frame DOFs (wing, gimbal, azimuth) map to themselves.
+    """
+    blades = layout.blades
+    if len(blades) != 3:
+        raise ValueError(f"multiblade_transform: {len(blades)} blades; this transform needs 3")
+    n = layout.n_dofs
+    T, T_dot, T_ddot = np.eye(n), np.zeros((n, n)), np.zeros((n, n))
+    n_b = blades[0].stop - blades[0].start
+    first = blades[0].start
+    for k, blade in enumerate(blades):
+        psi = azimuth + 2.0 * math.pi * k / 3
+        c, s = math.cos(psi), math.sin(psi)
+        w = rotor_speed
+        for j in range(n_b):
+            row = blade.start + j
+            cols = [first + j, first + n_b + j, first + 2 * n_b + j]  # x_0, x_c, x_s of DOF j
+            T[row, row] = 0.0
+            T[row, cols] = [1.0, c, s]
+            T_dot[row, cols] = [0.0, -w * s, w * c]
+            T_ddot[row, cols] = [0.0, -w * w * c, -w * w * s]
+    return T, T_dot, T_ddot
+
+
+def multiblade_linearization(model: CoupledModel, trim: CoupledTrim, rotor_speed: float,
+                             time: float = 0.0) -> LinearizedSystem:
+    """Linearize about the trim at ``time`` and transform to multiblade coordinates.
+
+    With ``M, C, K`` in blade coordinates and ``q = T x``: ``M_x = T^-1 M T``,
+    ``C_x = T^-1 (2 M T_dot + C T)``, ``K_x = T^-1 (M T_ddot + C T_dot + K T)``. In axial flow with
+    an isotropic hub these are constant in time (a test checks two instants).
+    """
+    layout = model.layout
+    q0 = trim.q.copy()
+    if layout.azimuth >= 0:
+        q0[layout.azimuth] += rotor_speed * time
+    rows = lambda q, qd, qdd: residual(model, trim.controls, q, qd, qdd, time)  # noqa: E731
+    system = linearize(rows, q0, trim.q_dot.copy(), np.zeros(layout.n_dofs))
+    azimuth = rotor_speed * time
+    T, T_dot, T_ddot = multiblade_transform(layout, azimuth, rotor_speed)
+    T_inv = np.linalg.inv(T)
+    return LinearizedSystem(
+        mass=T_inv @ system.mass @ T,
+        damping=T_inv @ (2.0 * system.mass @ T_dot + system.damping @ T),
+        stiffness=T_inv @ (system.mass @ T_ddot + system.damping @ T_dot + system.stiffness @ T),
+    )
