@@ -772,11 +772,8 @@ def rigid_body_matrices(
     """
     order = NODE_DOF_TO_KINEMATIC
     inverse = np.argsort(order)
-    to_kin = lambda x: np.asarray(x, dtype=float)[..., inverse]  # noqa: E731
-    out = section_inertia(
-        to_kin(node_q), to_kin(node_q_dot), to_kin(node_q_ddot), body.mass_moments(), 0.0,
-        frame.root_position, frame,
-    )
+    kinematic = [np.asarray(x, dtype=float)[..., inverse] for x in (node_q, node_q_dot, node_q_ddot)]
+    out = section_inertia(*kinematic, body.mass_moments(), 0.0, frame.root_position, frame)
     return SectionForces(
         force=out.force[..., order],
         mass=out.mass[..., order[:, None], order[None, :]],
@@ -978,9 +975,8 @@ def assemble_beam(
     matrices = [scatter_matrix(m, dof_map, n) for m in elements[1:]]
     for node, body in mesh.bodies:
         dofs = node_dofs(node, mesh.n_elements, mesh.cantilever)
-        padded = lambda x: np.concatenate([x, [0.0]])[dofs]  # noqa: E731
-        local = rigid_body_matrices(body, _body_node_frame(mesh, frame, node), padded(q),
-                                    padded(q_dot), padded(q_ddot))
+        node_states = [np.concatenate([x, [0.0]])[dofs] for x in (q, q_dot, q_ddot)]  # -1 reads 0
+        local = rigid_body_matrices(body, _body_node_frame(mesh, frame, node), *node_states)
         keep = dofs >= 0
         force[dofs[keep]] += local.force[keep]
         for glob, loc in zip(matrices, local[1:]):
