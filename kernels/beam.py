@@ -69,6 +69,7 @@ HALF_BANDWIDTH = 14
 _FIRST = (0, 4, 8, 12)
 _SIZE = (4, 4, 4, 3)
 _ROWS10 = ((0, 6), (1, 3, 7), (2, 4, 8), (5, 9))
+_ROWS6 = ((0,), (1, 3), (2, 4), (5,))  # kinematic coordinates only (M and C)
 _GROUP_OF_ROW = (0, 1, 2, 1, 2, 3, 0, 1, 2, 3)
 # power of L in the shape function of (row k, DOF a): ELEMENT_DOF_LENGTH_POWER[a] - order[k]
 _ROW_ORDER = (0, 0, 0, 1, 1, 0, 1, 2, 2, 1)
@@ -367,6 +368,28 @@ def section_tangents(b, e, g, length, coords, sections: ti.template(), frame: ti
 
 
 @ti.func
+def _add_projection(tangents: ti.template(), b, e, which, shape, stacked, weight,
+                    rows: ti.template(), n_coords: ti.template()):
+    """tangents[b, e, which] += weight * S^T Z S, Z = rows 10 which.. of ``stacked``, nonzero on
+    the first ``n_coords`` section coordinates; ``rows`` lists them per DOF group."""
+    right = mat10x15(0.0)
+    for gc in ti.static(range(4)):
+        for jc in range(_SIZE[gc]):
+            for k in ti.static(range(n_coords)):
+                acc = 0.0
+                for l in ti.static(rows[gc]):
+                    acc += stacked[10 * which + k, l] * shape[l, jc]
+                right[k, _FIRST[gc] + jc] = acc
+    for ga in ti.static(range(4)):
+        for ja in range(_SIZE[ga]):
+            for c in range(N_DOF):
+                acc = 0.0
+                for k in ti.static(rows[ga]):
+                    acc += shape[k, ja] * right[k, c]
+                tangents[b, e, which, _FIRST[ga] + ja, c] += weight * acc
+
+
+@ti.func
 def element_tangents(b, e, lengths: ti.template(), sections: ti.template(), frame: ti.template(),
                      root_position: ti.template(), states: ti.template(), dof_map: ti.template(),
                      gauss_points: ti.template(), gauss_weights: ti.template(),
@@ -397,24 +420,11 @@ def element_tangents(b, e, lengths: ti.template(), sections: ti.template(), fram
                 for k in ti.static(_ROWS10[ga]):
                     acc += shape[k, ja] * f10[k]
                 force[b, e, _FIRST[ga] + ja] += weight * acc
-        # S^T matrix S for M, C, K in turn, in two steps over the DOF groups (only nonzero shape
-        # functions): right = matrix S (10 x 15), then S^T right
-        for which in range(3):
-            right = mat10x15(0.0)
-            for gc in ti.static(range(4)):
-                for jc in range(_SIZE[gc]):
-                    for k in ti.static(range(N_COORD)):
-                        acc = 0.0
-                        for l in ti.static(_ROWS10[gc]):
-                            acc += stacked[10 * which + k, l] * shape[l, jc]
-                        right[k, _FIRST[gc] + jc] = acc
-            for ga in ti.static(range(4)):
-                for ja in range(_SIZE[ga]):
-                    for c in range(N_DOF):
-                        acc = 0.0
-                        for k in ti.static(_ROWS10[ga]):
-                            acc += shape[k, ja] * right[k, c]
-                        tangents[b, e, which, _FIRST[ga] + ja, c] += weight * acc
+        # S^T matrix S for M and C (kinematic rows only) and K (all rows), in two steps over the
+        # DOF groups so that only nonzero shape functions are touched
+        for which in range(2):
+            _add_projection(tangents, b, e, which, shape, stacked, weight, _ROWS6, 6)
+        _add_projection(tangents, b, e, 2, shape, stacked, weight, _ROWS10, N_COORD)
 
 
 @ti.kernel
