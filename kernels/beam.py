@@ -505,15 +505,37 @@ def assemble_elements(lengths, sections, frame, root_position, states, dof_map, 
 
     ``out`` may pass preallocated ``(force, tangents)`` arrays to avoid reallocating.
     """
+    lengths, sections, frame, root_position, states, gauss_points, gauss_weights, shape_reference = (
+        np.ascontiguousarray(a, dtype=np.float64) for a in
+        (lengths, sections, frame, root_position, states, gauss_points, gauss_weights, shape_reference)
+    )
+    dof_map = np.ascontiguousarray(dof_map, dtype=np.int32)
+    if lengths.ndim != 2:
+        raise ValueError(f"lengths: shape {lengths.shape} must be (cases, elements)")
     n_cases, n_elements = lengths.shape
+    n_gauss = gauss_points.shape[0] if gauss_points.ndim == 1 else -1
+    n_dofs = states.shape[-1] if states.ndim == 3 else -1
+    expected = {
+        "sections": (sections, (n_cases, n_elements, n_gauss, 10)),
+        "frame": (frame, (n_cases, 9)),
+        "root_position": (root_position, (n_cases, n_elements, 3)),
+        "states": (states, (n_cases, 3, n_dofs)),
+        "dof_map": (dof_map, (n_elements, N_DOF)),
+        "gauss_weights": (gauss_weights, (n_gauss,)),
+        "shape_reference": (shape_reference, (n_gauss, N_COORD, N_DOF)),
+    }
+    for name, (array, shape) in expected.items():
+        if array.shape != shape or min(shape) < 1:
+            raise ValueError(f"{name}: shape {array.shape} must be {shape} (cases, elements = "
+                             f"{n_cases}, {n_elements}; Gauss points = {gauss_points.shape})")
+    if dof_map.max() >= n_dofs or dof_map.min() < -1:
+        raise ValueError(f"dof_map: values in [{dof_map.min()}, {dof_map.max()}] must lie in "
+                         f"[-1, {n_dofs - 1}] (n = states.shape[-1])")
     if out is None:
         out = (np.empty((n_cases, n_elements, N_DOF)), np.empty((n_cases, n_elements, 3, N_DOF, N_DOF)))
     with compile_without_advanced_optimization():
-        assemble_elements_kernel(
-            lengths, sections, frame, root_position, states,
-            np.ascontiguousarray(dof_map, dtype=np.int32), gauss_points, gauss_weights,
-            shape_reference, *out,
-        )
+        assemble_elements_kernel(lengths, sections, frame, root_position, states, dof_map,
+                                 gauss_points, gauss_weights, shape_reference, *out)
     return out
 
 

@@ -97,3 +97,21 @@ def test_rigid_body_inertia_func_matches_numpy(taichi_runtime):
                               for w in range(3)]
     for name, ref, value in zip(reference._fields, reference, got):
         np.testing.assert_allclose(value, ref, rtol=0, atol=1e-12 * np.abs(ref).max(), err_msg=name)
+
+
+def test_kernel_wrapper_names_bad_inputs(taichi_runtime):
+    from tiltti.beam import reference_shape_table
+    from tiltti.kernels.beam import assemble_elements
+
+    batch = random_batch(n_cases=2, n_elements=3)
+    args = [batch.lengths, batch.sections.as_array(), batch.frame, batch.root_position, batch.states,
+            batch.dof_map, batch.rule.points, batch.rule.weights,
+            reference_shape_table(batch.rule.points)]
+    bad_frame = list(args)
+    bad_frame[2] = batch.frame[:, :6]
+    with pytest.raises(ValueError, match=r"frame: shape \(2, 6\) must be \(2, 9\)"):
+        assemble_elements(*bad_frame)
+    bad_map = list(args)
+    bad_map[5] = batch.dof_map + 100
+    with pytest.raises(ValueError, match="dof_map"):
+        assemble_elements(*bad_map)
