@@ -3,7 +3,7 @@
 import numpy as np
 import pytest
 
-from tiltti.beam import FrameMotion, scatter_matrix, scatter_vector
+from tiltti.beam import FrameMotion
 from tiltti.bench_assembly import numpy_assembly, random_batch, taichi_assembly
 
 
@@ -23,27 +23,6 @@ def test_kernel_matches_numpy_reference(taichi_runtime, cantilever):
         scale = np.abs(ref).max()
         assert scale > 0, name
         np.testing.assert_allclose(got, ref, rtol=0, atol=1e-12 * scale, err_msg=name)
-
-
-def test_banded_scatter_matches_dense_numpy_assembly(taichi_runtime):
-    from tiltti.kernels.beam import HALF_BANDWIDTH, scatter_banded
-
-    batch = random_batch(n_cases=2, n_elements=3, seed=8)
-    force, tangents = taichi_assembly(batch)
-    n, dof_map = batch.states.shape[-1], batch.dof_map
-    global_force, band = scatter_banded(force, tangents, dof_map, n)
-    for b in range(2):
-        np.testing.assert_allclose(global_force[b], scatter_vector(force[b], dof_map, n),
-                                   rtol=0, atol=1e-12 * np.abs(force).max())
-        for which in range(3):
-            dense = scatter_matrix(tangents[b, :, which], dof_map, n)
-            rebuilt = np.zeros((n, n))
-            for i in range(n):
-                for offset in range(-HALF_BANDWIDTH, HALF_BANDWIDTH + 1):
-                    if 0 <= i + offset < n:
-                        rebuilt[i, i + offset] = band[b, which, i, offset + HALF_BANDWIDTH]
-            # everything outside the band is zero in the dense assembly (half-bandwidth 14)
-            np.testing.assert_allclose(rebuilt, dense, rtol=0, atol=1e-12 * np.abs(dense).max())
 
 
 def test_rigid_body_inertia_func_matches_numpy(taichi_runtime):
@@ -115,3 +94,37 @@ def test_kernel_wrapper_names_bad_inputs(taichi_runtime):
     bad_map[5] = batch.dof_map + 100
     with pytest.raises(ValueError, match="dof_map"):
         assemble_elements(*bad_map)
+
+
+def test_kernel_and_banded_scatter_reproduce_numpy_beam_assembly(taichi_runtime):
+    # Two different beams (random sections, lengths) in two different rotating frames with hub
+    # offsets: kernel + banded scatter equals tiltti.beam.assemble_beam (dense numpy) to 1e-12.
+    from tiltti.beam import BeamMesh, assemble_beam, gauss_rule, kernel_arrays
+    from tiltti.bench_assembly import random_sections
+    from tiltti.kernels.beam import HALF_BANDWIDTH, assemble_elements, scatter_banded
+
+    rng = np.random.default_rng(10)
+    rule = gauss_rule()
+    meshes = [BeamMesh(rng.uniform(0.2, 0.6, 5), random_sections(rng, (5, rule.size)), rule)
+              for _ in range(2)]
+    frames = [FrameMotion(angular_velocity=[0.3, -0.2, 30.0], root_position=[0.15, 0.0, 0.02]),
+              FrameMotion(angular_velocity=[0.0, 0.0, 5.0], angular_acceleration=[0.0, 0.0, 2.0],
+                          origin_acceleration=[0.0, 0.0, 9.81])]
+    n = meshes[0].n_dofs
+    states = rng.normal(size=(2, 3, n)) * 0.05
+    arrays = kernel_arrays(meshes, frames)
+    force, tangents = assemble_elements(
+        arrays["lengths"], arrays["sections"], arrays["frame"], arrays["root_position"], states,
+        arrays["dof_map"], arrays["gauss_points"], arrays["gauss_weights"], arrays["shape_reference"])
+    global_force, band = scatter_banded(force, tangents, arrays["dof_map"], n)
+    rows = np.arange(n)[:, None]
+    cols = rows + np.arange(-HALF_BANDWIDTH, HALF_BANDWIDTH + 1)[None, :]
+    inside = (cols >= 0) & (cols < n)
+    for b, (mesh, frame) in enumerate(zip(meshes, frames)):
+        reference = assemble_beam(mesh, frame, *states[b])
+        np.testing.assert_allclose(global_force[b], reference.force, rtol=0,
+                                   atol=1e-12 * np.abs(reference.force).max())
+        for which, matrix in enumerate(reference[1:]):
+            dense = np.zeros((n, n))
+            dense[np.broadcast_to(rows, cols.shape)[inside], cols[inside]] = band[b, which][inside]
+            np.testing.assert_allclose(dense, matrix, rtol=0, atol=1e-12 * np.abs(matrix).max())

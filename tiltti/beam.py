@@ -57,6 +57,8 @@ Global beams: :class:`BeamMesh` (element lengths, sections at Gauss points, rigi
 nodes), :func:`beam_dof_map`, :func:`assemble_beam`, :func:`steady_state` (Newton) and
 :func:`linearize_beam` (M, G, K about the steady state).
 
+Batches for the Taichi kernel: :func:`kernel_arrays`.
+
 Rigid bodies (pylon, hub masses): :class:`RigidBody` attached to a node through
 ``BeamMesh.bodies`` (node 0 is the root, node ``e + 1`` the outboard node of element ``e``);
 :func:`rigid_body_matrices` gives the 6-DOF node contribution on its own.
@@ -984,6 +986,48 @@ def assemble_beam(
     if applied is not None:
         force = force - np.asarray(applied, dtype=float)
     return SectionForces(force, *matrices)
+
+
+def kernel_arrays(meshes: list[BeamMesh], frames: list[FrameMotion]) -> dict[str, np.ndarray]:
+    """Inputs of :func:`tiltti.kernels.beam.assemble_elements` for a batch of beams.
+
+    Parameters
+    ----------
+    meshes:
+        B beams with the same element count, Gauss rule and root condition (rigid bodies are not
+        part of the element kernel: add :func:`rigid_body_matrices` separately).
+    frames:
+        B frame motions (single vectors), ``root_position`` being each beam's root.
+
+    Returns
+    -------
+    dict
+        ``lengths``, ``sections``, ``frame``, ``root_position``, ``dof_map``, ``gauss_points``,
+        ``gauss_weights``, ``shape_reference`` in the kernel layouts; the caller adds
+        ``states`` [B, 3, n].
+    """
+    if len(meshes) != len(frames) or not meshes:
+        raise ValueError(f"kernel_arrays: {len(meshes)} meshes and {len(frames)} frames; need "
+                         "the same number, at least 1")
+    first = meshes[0]
+    for mesh in meshes[1:]:
+        if (mesh.n_elements != first.n_elements or mesh.cantilever != first.cantilever
+                or not np.array_equal(mesh.rule.points, first.rule.points)):
+            raise ValueError("kernel_arrays: every mesh needs the same element count, Gauss rule "
+                             "and root condition")
+    starts = np.stack([mesh.node_positions()[:-1] for mesh in meshes])
+    roots = np.stack([np.asarray(frame.root_position, dtype=float) for frame in frames])
+    root_position = roots[:, None, :] + starts[..., None] * np.array([1.0, 0.0, 0.0])
+    return dict(
+        lengths=np.stack([mesh.element_lengths for mesh in meshes]),
+        sections=np.stack([mesh.sections.as_array() for mesh in meshes]),
+        frame=np.stack([frame.as_array() for frame in frames]),
+        root_position=root_position,
+        dof_map=first.dof_map,
+        gauss_points=first.rule.points,
+        gauss_weights=first.rule.weights,
+        shape_reference=reference_shape_table(first.rule.points),
+    )
 
 
 class LinearBeam(NamedTuple):
