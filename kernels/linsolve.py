@@ -436,6 +436,11 @@ class BlockArrowTangent:
     """Block-arrow tangent per case, solved by condensation onto the coupling set (module doc)."""
 
     def __init__(self, structure: BlockArrowStructure):
+        if structure.n_coupling < 1:
+            raise ValueError(
+                "BlockArrowTangent: coupling_dofs is empty; the condensation needs at least one "
+                "coupling DOF (a single banded block can be given as a block plus its last DOF)"
+            )
         self.structure = structure
         self.n_dofs = structure.n_dofs
         self.storage_size = structure.storage_size
@@ -510,35 +515,50 @@ class BlockArrowTangent:
                     if pivot == 0.0 or not (ti.abs(pivot) < 1e300):
                         status = SOLVE_SINGULAR
             if status == SOLVE_OK:
-                # forward substitution L Z = [B_k | r_k], rows of B_k contiguous (nc columns)
+                # forward substitution L Z = [B_k | r_k] and back substitution U [X_k | y_k] = Z;
+                # the n_c columns of a row are accumulated together in a small vector (static
+                # loop of n_c, independent multiply-adds)
                 for i in range(nk):
-                    for j in range(ti.max(0, i - w), i):
+                    jlo = ti.max(0, i - w)
+                    acc = ti.Vector.zero(ti.f64, nc)
+                    for c in ti.static(range(nc)):
+                        acc[c] = tangent[b, bs0 + i * nc + c]
+                    s = work[b, y0 + i]
+                    for j in range(jlo, i):
                         l = tangent[b, a0 + i * ld + (j - i + w)]
-                        for c in range(nc):
-                            tangent[b, bs0 + i * nc + c] -= l * tangent[b, bs0 + j * nc + c]
-                        work[b, y0 + i] -= l * work[b, y0 + j]
-                # back substitution U [X_k | y_k] = Z
+                        for c in ti.static(range(nc)):
+                            acc[c] -= l * tangent[b, bs0 + j * nc + c]
+                        s -= l * work[b, y0 + j]
+                    for c in ti.static(range(nc)):
+                        tangent[b, bs0 + i * nc + c] = acc[c]
+                    work[b, y0 + i] = s
                 for ii in range(nk):
                     i = nk - 1 - ii
-                    for j in range(i + 1, ti.min(nk, i + w + 1)):
+                    jhi = ti.min(nk, i + w + 1)
+                    acc = ti.Vector.zero(ti.f64, nc)
+                    for c in ti.static(range(nc)):
+                        acc[c] = tangent[b, bs0 + i * nc + c]
+                    s = work[b, y0 + i]
+                    for j in range(i + 1, jhi):
                         u = tangent[b, a0 + i * ld + (j - i + w)]
-                        for c in range(nc):
-                            tangent[b, bs0 + i * nc + c] -= u * tangent[b, bs0 + j * nc + c]
-                        work[b, y0 + i] -= u * work[b, y0 + j]
+                        for c in ti.static(range(nc)):
+                            acc[c] -= u * tangent[b, bs0 + j * nc + c]
+                        s -= u * work[b, y0 + j]
                     inv = 1.0 / tangent[b, a0 + i * ld + w]
-                    for c in range(nc):
-                        tangent[b, bs0 + i * nc + c] *= inv
-                    work[b, y0 + i] *= inv
+                    for c in ti.static(range(nc)):
+                        tangent[b, bs0 + i * nc + c] = acc[c] * inv
+                    work[b, y0 + i] = s * inv
                 # condense: D -= C_k X_k, r_c -= C_k y_k
                 for r in range(nc):
-                    for c in range(nc):
-                        s = 0.0
-                        for i in range(nk):
-                            s += tangent[b, cs0 + r * nk + i] * tangent[b, bs0 + i * nc + c]
-                        tangent[b, d_off + r * nc + c] -= s
+                    acc = ti.Vector.zero(ti.f64, nc)
                     s = 0.0
                     for i in range(nk):
-                        s += tangent[b, cs0 + r * nk + i] * work[b, y0 + i]
+                        c_ri = tangent[b, cs0 + r * nk + i]
+                        for c in ti.static(range(nc)):
+                            acc[c] += c_ri * tangent[b, bs0 + i * nc + c]
+                        s += c_ri * work[b, y0 + i]
+                    for c in ti.static(range(nc)):
+                        tangent[b, d_off + r * nc + c] -= acc[c]
                     work[b, nc_start + r] -= s
             return status
 

@@ -56,12 +56,14 @@ ELEMENT_SHARED_SIZE = _E_BLADE + 1
 _C_MASS, _C_STIFF, _C_CUBIC, _C_FORCE, _C_FREQ, _C_ALPHA, _C_BETA = range(7)
 _C_HUB = 7  # then hub mass (9), hub damping (9), hub stiffness (9)
 CASE_DATA_SIZE = _C_HUB + 3 * N_HUB
-# scratch: z, z', z'' (15 each), r_e (15), strains (6), S_e (225), S_e T (135), T^T S_e (135)
+# scratch: z, z', z'' (15 each), r_e (15), strains (6), S_e (225), S_e T (135), 3 k3 s^2 G (90),
+# one row of T^T S_e T (9)
 _S_Z, _S_ZD, _S_ZDD, _S_R, _S_STRAIN = 0, 15, 30, 45, 60
 _S_SE = 66
 _S_SET = _S_SE + 225
-_S_TTS = _S_SET + 135
-SCRATCH_SIZE = _S_TTS + 135
+_S_GW = _S_SET + 135
+_S_HH = _S_GW + N_STRAINS * ELEMENT_DOFS
+SCRATCH_SIZE = _S_HH + N_HUB
 
 
 
@@ -263,6 +265,15 @@ def make_taichi_assemble(n_wing_elements: int, n_blade_elements: int, n_blades: 
         force = case_data[b, _C_FORCE] * ti.cos(case_data[b, _C_FREQ] * t)
         c_m = case_data[b, _C_ALPHA] * m
         c_k = case_data[b, _C_BETA] * k
+        # hub motion, constant during the assembly; loops over the 9 hub DOFs are static (short,
+        # independent multiply-adds)
+        hub_q = ti.Vector.zero(ti.f64, N_HUB)
+        hub_v = ti.Vector.zero(ti.f64, N_HUB)
+        hub_a = ti.Vector.zero(ti.f64, N_HUB)
+        for j in ti.static(range(N_HUB)):
+            hub_q[j] = q[b, hub0 + j]
+            hub_v[j] = qdot[b, hub0 + j]
+            hub_a[j] = qddot[b, hub0 + j]
         for e in range(n_elements):
             e0 = e * es
             first = ti.i32(shared_data[e0 + _E_FIRST])
@@ -278,11 +289,11 @@ def make_taichi_assemble(n_wing_elements: int, n_blade_elements: int, n_blades: 
                     zd = qdot[b, first + i]
                     zdd = qddot[b, first + i]
                 if blade:
-                    for j in range(N_HUB):
+                    for j in ti.static(range(N_HUB)):
                         tij = shared_data[e0 + _E_T + i * N_HUB + j]
-                        z += tij * q[b, hub0 + j]
-                        zd += tij * qdot[b, hub0 + j]
-                        zdd += tij * qddot[b, hub0 + j]
+                        z += tij * hub_q[j]
+                        zd += tij * hub_v[j]
+                        zdd += tij * hub_a[j]
                 scratch[b, _S_Z + i] = z
                 scratch[b, _S_ZD + i] = zd
                 scratch[b, _S_ZDD + i] = zdd
@@ -291,6 +302,10 @@ def make_taichi_assemble(n_wing_elements: int, n_blade_elements: int, n_blades: 
                 for i in range(ELEMENT_DOFS):
                     strain += shared_data[e0 + _E_G + s * ELEMENT_DOFS + i] * scratch[b, _S_Z + i]
                 scratch[b, _S_STRAIN + s] = strain
+                for i in range(ELEMENT_DOFS):  # G^T diag(3 k3 s^2): rows of the cubic tangent
+                    scratch[b, _S_GW + s * ELEMENT_DOFS + i] = (
+                        3.0 * k3 * strain * strain * shared_data[e0 + _E_G + s * ELEMENT_DOFS + i]
+                    )
             # element residual and tangent S_e = wq (k K + K_nl) + wqd (c_m M + c_k K) + wqdd m M
             for i in range(ELEMENT_DOFS):
                 r = -force * shared_data[e0 + _E_F + i]
@@ -304,13 +319,12 @@ def make_taichi_assemble(n_wing_elements: int, n_blade_elements: int, n_blades: 
                     )
                     nonlinear = 0.0
                     for s in range(N_STRAINS):
-                        strain = scratch[b, _S_STRAIN + s]
                         nonlinear += (
-                            shared_data[e0 + _E_G + s * ELEMENT_DOFS + i] * strain * strain
+                            scratch[b, _S_GW + s * ELEMENT_DOFS + i]
                             * shared_data[e0 + _E_G + s * ELEMENT_DOFS + j]
                         )
                     scratch[b, _S_SE + i * ELEMENT_DOFS + j] = (
-                        weight_q * (k * k_ij + 3.0 * k3 * nonlinear)
+                        weight_q * (k * k_ij + nonlinear)
                         + weight_qdot * (c_m * m_ij + c_k * k_ij)
                         + weight_qddot * m * m_ij
                     )
@@ -331,28 +345,30 @@ def make_taichi_assemble(n_wing_elements: int, n_blade_elements: int, n_blades: 
                     for i in range(ELEMENT_DOFS):
                         s_r += shared_data[e0 + _E_T + i * N_HUB + j] * scratch[b, _S_R + i]
                     residual[b, hub0 + j] += s_r
+                # S_e is symmetric (K, M, C and the cubic term are), so T^T S_e = (S_e T)^T
                 for i in range(ELEMENT_DOFS):
-                    for j in range(N_HUB):
-                        st = 0.0
-                        ts = 0.0
-                        for m_ in range(ELEMENT_DOFS):
-                            t_mj = shared_data[e0 + _E_T + m_ * N_HUB + j]
-                            st += scratch[b, _S_SE + i * ELEMENT_DOFS + m_] * t_mj
-                            ts += t_mj * scratch[b, _S_SE + m_ * ELEMENT_DOFS + i]
-                        scratch[b, _S_SET + i * N_HUB + j] = st
-                        scratch[b, _S_TTS + j * ELEMENT_DOFS + i] = ts
-                        if i >= absent:
+                    acc = ti.Vector.zero(ti.f64, N_HUB)
+                    for m_ in range(ELEMENT_DOFS):
+                        s_im = scratch[b, _S_SE + i * ELEMENT_DOFS + m_]
+                        for j in ti.static(range(N_HUB)):
+                            acc[j] += s_im * shared_data[e0 + _E_T + m_ * N_HUB + j]
+                    for j in ti.static(range(N_HUB)):
+                        scratch[b, _S_SET + i * N_HUB + j] = acc[j]
+                    if i >= absent:
+                        for j in range(N_HUB):
+                            st = scratch[b, _S_SET + i * N_HUB + j]
                             storage.add(tangent, tangent_map, b, first + i, hub0 + j, st)
-                            storage.add(tangent, tangent_map, b, hub0 + j, first + i, ts)
+                            storage.add(tangent, tangent_map, b, hub0 + j, first + i, st)
                 for j in range(N_HUB):
+                    acc = ti.Vector.zero(ti.f64, N_HUB)
+                    for i in range(ELEMENT_DOFS):
+                        t_ij = shared_data[e0 + _E_T + i * N_HUB + j]
+                        for l in ti.static(range(N_HUB)):
+                            acc[l] += t_ij * scratch[b, _S_SET + i * N_HUB + l]
+                    for l in ti.static(range(N_HUB)):
+                        scratch[b, _S_HH + l] = acc[l]
                     for l in range(N_HUB):
-                        s_h = 0.0
-                        for i in range(ELEMENT_DOFS):
-                            s_h += (
-                                shared_data[e0 + _E_T + i * N_HUB + j]
-                                * scratch[b, _S_SET + i * N_HUB + l]
-                            )
-                        storage.add(tangent, tangent_map, b, hub0 + j, hub0 + l, s_h)
+                        storage.add(tangent, tangent_map, b, hub0 + j, hub0 + l, scratch[b, _S_HH + l])
         for j in range(N_HUB):
             h = hub0 + j
             hm = case_data[b, _C_HUB + j]
