@@ -36,7 +36,7 @@ Centrifugal tension, in-plane softening, Coriolis coupling and the propeller mom
 all come out of (2)–(3); nothing is added by hand. Gravity ``g`` enters as ``a_O = -g``.
 
 Elastic energy per length (moderate deflection; bending stiffnesses about the tension centre,
-principal axes at ``theta + phi``; Hodges & Dowell 1974 eqs. 17–20 without the higher-order
+principal axes at ``theta + phi``; the Hodges & Dowell 1974 strain energy without the higher-order
 warping and trapeze terms)::
 
     eps     = u' + (v'^2 + w'^2) / 2
