@@ -524,7 +524,7 @@ def test_tip_mass_cantilever_frequency_equation():
     # Euler-Bernoulli cantilever with a tip point mass M_t = mu m L (no rotary inertia): the
     # frequency equation 1 + cos(l) cosh(l) + mu l (cos(l) sinh(l) - sin(l) cosh(l)) = 0
     # (e.g. Blevins 1979, Formulas for Natural Frequency and Mode Shape, beams with end masses).
-    # 10 elements give 9e-8 (the chordwise radius 0.01 m adds ~1e-9 through lag only): rtol 1e-6.
+    # 10 elements give 9e-8 (no flap rotary inertia: k_t = 0): rtol 1e-6.
     ratio, n = 0.5, 10
     props = {**UNIFORM, "mass_radius_chordwise": 0.01, "mass_radius_thickness": 0.0}
     mesh = uniform_mesh(LENGTH, n, **props)
