@@ -247,6 +247,10 @@ def test_element_tangents_match_finite_differences():
 
     out = element_matrices(length, sections, frame, *states, rule)
     assert_tangents_match(residual, out[1:], states, tolerance=1e-8)
+    # the residual-only path gives the same force
+    cheap = element_matrices(length, sections, frame, *states, rule, tangents=False)
+    assert cheap.mass is None and cheap.stiffness is None
+    np.testing.assert_array_equal(cheap.force, out.force)
 
 
 def test_rigid_body_tangents_match_finite_differences():

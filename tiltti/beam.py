@@ -66,6 +66,7 @@ Rigid bodies (pylon, hub masses): :class:`RigidBody` attached to a node through
 
 from __future__ import annotations
 
+import functools
 from dataclasses import dataclass, field, fields
 from typing import NamedTuple
 
@@ -156,7 +157,21 @@ def _hermite_basis(xi: np.ndarray) -> np.ndarray:
     return out
 
 
+@functools.lru_cache(maxsize=64)
+def _cached_shape_table(xi_bytes: bytes) -> np.ndarray:
+    table = _reference_shape_table(np.frombuffer(xi_bytes, dtype=np.float64))
+    table.setflags(write=False)
+    return table
+
+
 def reference_shape_table(xi: np.ndarray) -> np.ndarray:
+    """Shape functions on the reference element (cached per set of points); see
+    :func:`_reference_shape_table`."""
+    xi = np.ascontiguousarray(np.asarray(xi, dtype=np.float64).reshape(-1))
+    return _cached_shape_table(xi.tobytes())
+
+
+def _reference_shape_table(xi: np.ndarray) -> np.ndarray:
     """Shape functions on the reference element, before scaling with the element length.
 
     Parameters
@@ -511,6 +526,56 @@ class SectionForces(NamedTuple):
     stiffness: np.ndarray
 
 
+class SectionKinematics(NamedTuple):
+    """Points of a section basis and their motion, eqs. (1)–(2), with the pieces tangents need.
+
+    ``position[..., j, :]`` is ``P_j`` (``P_0 = R0 + (u, v, w)``, ``P_1..3 = t, a, b``),
+    ``velocity`` its rate relative to the frame, ``accel`` the absolute acceleration ``A_j``
+    (frame components); ``jac[..., j, :, :] = dP_j/dz`` over the six kinematic coordinates and
+    ``h_dot`` its rate; ``D``, ``D2`` the triad derivatives of :func:`section_triad`.
+    """
+
+    position: np.ndarray
+    velocity: np.ndarray
+    accel: np.ndarray
+    jac: np.ndarray
+    h_dot: np.ndarray
+    D2: np.ndarray
+
+
+def section_kinematics(
+    coords: np.ndarray,
+    coords_dot: np.ndarray,
+    coords_ddot: np.ndarray,
+    angle: np.ndarray,
+    reference_position: np.ndarray,
+    frame: FrameMotion,
+) -> SectionKinematics:
+    """Positions, velocities and absolute accelerations of the section basis points (eqs. 1–2)."""
+    shape = coords.shape[:-1]
+    triad, D, D2, _ = section_triad(coords[..., 3:6], angle)
+    position = np.zeros(shape + (4, 3))
+    position[..., 0, :] = reference_position + coords[..., 0:3]
+    position[..., 1:, :] = triad
+    jac = np.zeros(shape + (4, 3, 6))
+    jac[..., 0, :, 0:3] = np.eye(3)
+    jac[..., 1:, :, 3:6] = D
+    # H_j[w, .] restricted to the rotation block: contraction of D2 with a rate vector.
+    h_dot = np.zeros(shape + (4, 3, 6))
+    h_dot[..., 1:, :, 3:6] = np.einsum("...jkmn,...m->...jkn", D2, coords_dot[..., 3:6])
+    omega = skew(frame.angular_velocity)
+    transport = skew(frame.angular_acceleration) + omega @ omega
+    velocity = np.einsum("...jkm,...m->...jk", jac, coords_dot)
+    accel = (
+        np.einsum("...jkm,...m->...jk", jac, coords_ddot)
+        + np.einsum("...jkn,...n->...jk", h_dot, coords_dot)
+        + np.einsum("...kl,...jl->...jk", transport, position)
+        + 2.0 * np.einsum("...kl,...jl->...jk", omega, velocity)
+    )
+    accel[..., 0, :] += frame.origin_acceleration
+    return SectionKinematics(position, velocity, accel, jac, h_dot, D2)
+
+
 def section_inertia(
     coords: np.ndarray,
     coords_dot: np.ndarray,
@@ -519,6 +584,7 @@ def section_inertia(
     angle: np.ndarray,
     reference_position: np.ndarray,
     frame: FrameMotion,
+    tangents: bool = True,
 ) -> SectionForces:
     """Inertial force of a section (or rigid body) on its kinematic coordinates, eqs. (1)–(3).
 
@@ -535,6 +601,8 @@ def section_inertia(
         Undeformed position ``R0`` of the reference point in the frame (..., 3).
     frame:
         Frame motion (vectors broadcasting against (..., 3)).
+    tangents:
+        False: the force only (the tangent fields are ``None``), for residual evaluations.
 
     Returns
     -------
@@ -544,37 +612,23 @@ def section_inertia(
         derivatives with respect to ``coords_ddot`` (mass), ``coords_dot`` (Coriolis/gyroscopic)
         and ``coords`` (centrifugal, geometric and acceleration-dependent stiffness).
     """
+    kin = section_kinematics(coords, coords_dot, coords_ddot, angle, reference_position, frame)
+    jac, h_dot, D2 = kin.jac, kin.h_dot, kin.D2
+    weighted = np.einsum("...ij,...jk->...ik", mass_moments, kin.accel)
+    force = np.einsum("...ikm,...ik->...m", jac, weighted)
+    if not tangents:
+        return SectionForces(force, None, None, None)
+
     shape = coords.shape[:-1]
-    triad, D, D2, D3 = section_triad(coords[..., 3:6], angle)
-    position = np.zeros(shape + (4, 3))
-    position[..., 0, :] = reference_position + coords[..., 0:3]
-    position[..., 1:, :] = triad
-    jac = np.zeros(shape + (4, 3, 6))
-    jac[..., 0, :, 0:3] = np.eye(3)
-    jac[..., 1:, :, 3:6] = D
+    _, _, _, D3 = section_triad(coords[..., 3:6], angle)
     rate_dot, rate_ddot = coords_dot[..., 3:6], coords_ddot[..., 3:6]
-    # H_j[w, .] restricted to the rotation block: contraction of D2 with a rate vector.
-    h_dot = np.zeros(shape + (4, 3, 6))
-    h_dot[..., 1:, :, 3:6] = np.einsum("...jkmn,...m->...jkn", D2, rate_dot)
     h_ddot = np.zeros(shape + (4, 3, 6))
     h_ddot[..., 1:, :, 3:6] = np.einsum("...jkmn,...m->...jkn", D2, rate_ddot)
     t_dot = np.zeros(shape + (4, 3, 6))
     once = np.einsum("...jkmnp,...m->...jknp", D3, rate_dot)
     t_dot[..., 1:, :, 3:6] = np.einsum("...jknp,...n->...jkp", once, rate_dot)
-
     omega = skew(frame.angular_velocity)
     transport = skew(frame.angular_acceleration) + omega @ omega
-    velocity = np.einsum("...jkm,...m->...jk", jac, coords_dot)
-    accel = (
-        np.einsum("...jkm,...m->...jk", jac, coords_ddot)
-        + np.einsum("...jkn,...n->...jk", h_dot, coords_dot)
-        + np.einsum("...kl,...jl->...jk", transport, position)
-        + 2.0 * np.einsum("...kl,...jl->...jk", omega, velocity)
-    )
-    accel[..., 0, :] += frame.origin_acceleration
-    weighted = np.einsum("...ij,...jk->...ik", mass_moments, accel)
-
-    force = np.einsum("...ikm,...ik->...m", jac, weighted)
 
     def weighted_gram(right: np.ndarray) -> np.ndarray:
         # sum_ij mu_ij J_i^T right_j, contracted in two steps (mu first)
@@ -660,8 +714,12 @@ def element_matrices(
     q_dot: np.ndarray,
     q_ddot: np.ndarray,
     rule: GaussRule | None = None,
+    tangents: bool = True,
 ) -> SectionForces:
     """Residual (without applied loads) and tangents of 15-DOF elements, batched over ``...``.
+
+    ``tangents=False`` returns the force only (tangent fields ``None``): the cheap residual that
+    finite-difference linearizations and trims call many times.
 
     Parameters
     ----------
@@ -703,12 +761,15 @@ def element_matrices(
     )
     inertia = section_inertia(
         z[..., :6], z_dot[..., :6], z_ddot[..., :6], sections.mass_moments(),
-        sections.section_angle, frame_g.root_position + along, frame_g,
+        sections.section_angle, frame_g.root_position + along, frame_g, tangents,
     )
     elastic_force, elastic_stiffness = section_elastic(z, sections)
     weights = rule.weights * length[..., None]  # (..., G)
     force_z = elastic_force.copy()
     force_z[..., :6] += inertia.force
+    if not tangents:
+        force = np.einsum("...g,...gka,...gk->...a", weights, shape, force_z)
+        return SectionForces(force, None, None, None)
     stiffness_z = elastic_stiffness.copy()
     stiffness_z[..., :6, :6] += inertia.stiffness
 
@@ -766,16 +827,19 @@ def rigid_body_matrices(
     node_q: np.ndarray,
     node_q_dot: np.ndarray,
     node_q_ddot: np.ndarray,
+    tangents: bool = True,
 ) -> SectionForces:
     """Inertial force and tangents of a rigid body on its node's DOFs ``[u, v, v', w, w', phi]``.
 
     ``frame.root_position`` is the node's undeformed position in the frame. The body rotates with
-    the node's triad (t, a, b) of eq. (1) at ``theta = 0``.
+    the node's triad (t, a, b) of eq. (1) at ``theta = 0``. ``tangents=False``: force only.
     """
     order = NODE_DOF_TO_KINEMATIC
     inverse = np.argsort(order)
     kinematic = [np.asarray(x, dtype=float)[..., inverse] for x in (node_q, node_q_dot, node_q_ddot)]
-    out = section_inertia(*kinematic, body.mass_moments(), 0.0, frame.root_position, frame)
+    out = section_inertia(*kinematic, body.mass_moments(), 0.0, frame.root_position, frame, tangents)
+    if not tangents:
+        return SectionForces(out.force[..., order], None, None, None)
     return SectionForces(
         force=out.force[..., order],
         mass=out.mass[..., order[:, None], order[None, :]],
@@ -946,8 +1010,11 @@ def assemble_beam(
     q_dot: np.ndarray | None = None,
     q_ddot: np.ndarray | None = None,
     applied: np.ndarray | None = None,
+    tangents: bool = True,
 ) -> SectionForces:
     """Global residual ``f_inertia + f_elastic - applied`` and dense tangents M, C, K of a beam.
+
+    ``tangents=False``: the residual only (tangent fields ``None``).
 
     Parameters
     ----------
@@ -971,18 +1038,20 @@ def assemble_beam(
     element_frame = frame.shifted(np.stack([starts, 0 * starts, 0 * starts], axis=-1))
     elements = element_matrices(
         mesh.element_lengths, mesh.sections, element_frame,
-        gather(q, dof_map), gather(q_dot, dof_map), gather(q_ddot, dof_map), mesh.rule,
+        gather(q, dof_map), gather(q_dot, dof_map), gather(q_ddot, dof_map), mesh.rule, tangents,
     )
     force = scatter_vector(elements.force, dof_map, n)
-    matrices = [scatter_matrix(m, dof_map, n) for m in elements[1:]]
+    matrices = [scatter_matrix(m, dof_map, n) for m in elements[1:]] if tangents else [None] * 3
     for node, body in mesh.bodies:
         dofs = node_dofs(node, mesh.n_elements, mesh.cantilever)
         node_states = [np.concatenate([x, [0.0]])[dofs] for x in (q, q_dot, q_ddot)]  # -1 reads 0
-        local = rigid_body_matrices(body, _body_node_frame(mesh, frame, node), *node_states)
+        local = rigid_body_matrices(body, _body_node_frame(mesh, frame, node), *node_states,
+                                    tangents=tangents)
         keep = dofs >= 0
         force[dofs[keep]] += local.force[keep]
-        for glob, loc in zip(matrices, local[1:]):
-            glob[np.ix_(dofs[keep], dofs[keep])] += loc[np.ix_(keep, keep)]
+        if tangents:
+            for glob, loc in zip(matrices, local[1:]):
+                glob[np.ix_(dofs[keep], dofs[keep])] += loc[np.ix_(keep, keep)]
     if applied is not None:
         force = force - np.asarray(applied, dtype=float)
     return SectionForces(force, *matrices)
