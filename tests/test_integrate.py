@@ -176,6 +176,11 @@ def test_settings_reject_bad_values():
     model = linear_model(*chain_matrices(2))
     with pytest.raises(ValueError, match="backend = 'cuda'"):
         integrate(model, GeneralizedAlpha(), TimeGrid(0, 0.1, 2), [0, 0], [0, 0], backend="cuda")
+    with pytest.raises(ValueError, match=r"q0 has shape \(3,\)"):
+        integrate(model, GeneralizedAlpha(), TimeGrid(0, 0.1, 2), [0, 0, 0], [0, 0])
+    with pytest.raises(ValueError, match="no channels"):
+        integrate(model, GeneralizedAlpha(), TimeGrid(0, 0.1, 2), [0, 0], [0, 0],
+                  save=SaveAt.dofs(2, []))
     with pytest.raises(ValueError, match="needs Model.structure"):
         integrate(model, GeneralizedAlpha(), TimeGrid(0, 0.1, 2), [0, 0], [0, 0],
                   backend="taichi", linear_solver="structured")

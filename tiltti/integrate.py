@@ -193,6 +193,8 @@ class SaveAt:
                 f"SaveAt: q_weights {wq.shape} and qdot_weights {wv.shape} must both be "
                 f"(channel, {n_dofs})"
             )
+        if len(wq) == 0:
+            raise ValueError("SaveAt: no channels (q_weights has 0 rows); record at least one")
         names = self.names if self.names is not None else tuple(f"ch{c}" for c in range(len(wq)))
         if len(names) != len(wq):
             raise ValueError(f"SaveAt.names has {len(names)} entries for {len(wq)} channels")
@@ -369,10 +371,22 @@ def integrate(
 
 
 def _initial_state(model: Model, q0, qdot0) -> tuple[np.ndarray, np.ndarray]:
+    """``(q0, qdot0)`` as ``[case, n]`` arrays; a scalar or ``[n]`` vector serves every case."""
+    data = np.asarray(model.case_data)
+    if data.ndim != 2 or data.shape[0] < 1:
+        raise ValueError(f"Model.case_data has shape {data.shape}; expected (case >= 1, P)")
     shape = (model.n_cases, model.n_dofs)
-    q0 = np.broadcast_to(np.asarray(q0, dtype=np.float64), shape).copy()
-    qdot0 = np.broadcast_to(np.asarray(qdot0, dtype=np.float64), shape).copy()
-    return q0, qdot0
+    states = []
+    for name, value in (("q0", q0), ("qdot0", qdot0)):
+        value = np.asarray(value, dtype=np.float64)
+        try:
+            states.append(np.broadcast_to(value, shape).copy())
+        except ValueError:
+            raise ValueError(
+                f"integrate: {name} has shape {value.shape}; expected {shape}, ({model.n_dofs},) "
+                "or a scalar"
+            ) from None
+    return states[0], states[1]
 
 
 def _solve_batch(matrices: np.ndarray, rhs: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
@@ -541,7 +555,11 @@ def _integrate_taichi(model, solver, times, q0, qdot0, newton, save_every, wq, w
     tangent_map = np.ascontiguousarray(storage.table())
     solver_work = np.zeros((n_cases, storage.work_size))
     case_data = np.ascontiguousarray(model.case_data, dtype=np.float64)
-    shared_data = np.ascontiguousarray(model.shared_data, dtype=np.float64)
+    if case_data.shape[1] == 0:  # Taichi takes no zero-size arrays
+        case_data = np.zeros((n_cases, 1))
+    shared_data = np.ascontiguousarray(model.shared_data, dtype=np.float64).ravel()
+    if shared_data.size == 0:
+        shared_data = np.zeros(1)
     scratch = np.zeros((n_cases, max(model.scratch_size, 1)))
     status = np.zeros(n_cases, dtype=np.int32)
     counters = np.zeros((n_cases, kint.N_COUNTERS), dtype=np.int32)
