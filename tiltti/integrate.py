@@ -33,6 +33,20 @@ its last accepted step with a status; the other cases go on. The initial acceler
 Backends: ``"numpy"`` (the reference: dense batched ``numpy.linalg.solve``) and ``"taichi"``
 (``kernels/integrate.py``: one launch for all cases and many steps, with the tangent in a dense or
 block-arrow storage from ``kernels/linsolve.py``).
+
+Plugging in a model: build a :class:`Model` with the per-case parameters packed in
+``case_data[case, :]`` (data common to all cases in ``shared_data``), a numpy
+``residual_tangent`` and, for the Taichi backend, a ``@ti.func`` with the signature documented in
+``kernels/integrate.py`` that adds the residual and the weighted tangent through
+``storage.add``; give ``structure`` (a ``BlockArrowStructure``) to use the structured solve.
+Examples: :func:`linear_model` (any ``M, C, K`` with harmonic forcing) and
+``tiltti.bench_integrate.structured_system`` (element-level, nonlinear, block-arrow)::
+
+    model = linear_model(M, C, K)                       # [case, n, n] or [n, n]
+    result = integrate(model, GeneralizedAlpha(0.9), TimeGrid(0.0, 1e-3, 5000), q0, 0.0,
+                       save=SaveAt(every=10, q_weights=W, qdot_weights=0 * W),
+                       backend="taichi", linear_solver="dense")
+    result.channels          # [case, sample, channel]; result.to_dataset() for xarray
 """
 
 from __future__ import annotations
