@@ -294,7 +294,8 @@ def test_freewheeling_trim_balances_torque_and_momentum():
     assert abs(rows[layout.azimuth]) < 1e-8 * torque_scale
     area = math.pi * description.radius**2
     momentum = 2 * description.density * area * trim.induced_velocity * (40.0 + trim.induced_velocity)
-    assert trim.thrust == pytest.approx(momentum, rel=1e-8)
+    # momentum balance to 1e-8 of the force scale rho A V^2 (the trim's own scale for that row)
+    assert abs(trim.thrust - momentum) < 1e-8 * description.density * area * 40.0**2
     # freewheeling at 40 m/s and 110 rad/s needs a high collective (inflow angle ~35 deg at 0.75 R)
     assert math.radians(30.0) < trim.controls.collective < math.radians(50.0)
 

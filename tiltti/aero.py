@@ -737,8 +737,12 @@ def element_aero_forces(
     density,
     speed_of_sound,
     lift_factor=1.0,
+    tangents: bool = True,
 ) -> ElementAeroForces:
     """Quasi-steady aerodynamic generalized forces on 15-DOF elements, with analytic tangents.
+
+    ``tangents=False`` skips the tangents (``stiffness`` and ``damping`` are ``None``): the cheap
+    force that finite-difference trims and linearizations evaluate many times.
 
     Kinematics at each aerodynamic Gauss point (``tiltti.beam`` conventions): section coordinates
     ``z = S q`` (:func:`tiltti.beam.shape_matrix`), elastic-axis point
@@ -812,6 +816,14 @@ def element_aero_forces(
     lift_factor = np.broadcast_to(np.asarray(lift_factor, dtype=np.float64), omega_x.shape)
     force_section, moment_x, alpha, _, _ = loads_from_relative_wind(airfoil, w, chord, ac_offset, density, sound,
                                                                      lift_factor)
+    if not tangents:
+        f_y, f_z = force_section[..., 1], force_section[..., 2]
+        h = np.einsum("...k,...km->...m", b, Da)
+        generalized = np.concatenate([f_y[..., None] * a + f_z[..., None] * b, moment_x[..., None] * h], -1)
+        w_g = np.asarray(weights, dtype=np.float64) * length[..., None]
+        force = np.einsum("...g,...gka,...gk->...a", w_g, s6, generalized)
+        return ElementAeroForces(force, None, None, np.stack([f_y, f_z, moment_x], -1), position,
+                                 generalized[..., 0:3], moment_x[..., None] * normal, alpha)
     jac = section_load_jacobian(airfoil, w, chord, ac_offset, density, sound, lift_factor)  # [..., G, 3, 2]
     f_y, f_z = force_section[..., 1], force_section[..., 2]
     h = np.einsum("...k,...km->...m", b, Da)
@@ -923,7 +935,7 @@ def beam_aero_points(element_lengths, panel_edges_m, gauss_points: int = 3) -> B
 
 def wing_aero_forces(airfoil, element_lengths, points: BeamAeroPoints, section_angle, chord, ac_offset,
                      frame_angular_velocity, frame_origin_velocity, air_velocity, q_elements, q_dot_elements,
-                     density, speed_of_sound, fairings_on: bool = True) -> ElementAeroForces:
+                     density, speed_of_sound, fairings_on: bool = True, tangents: bool = True) -> ElementAeroForces:
     """Strip-theory generalized forces on the wing elements (section velocity from the wing's own
     motion through ``q_dot`` and the frame); with the fairings off the wing carries no aerodynamic
     load (physics brief), so every output load and tangent is zero.
@@ -938,11 +950,11 @@ def wing_aero_forces(airfoil, element_lengths, points: BeamAeroPoints, section_a
     forces = element_aero_forces(airfoil, lengths, points.xi, points.weights, section_angle, chord, ac_offset, root,
                                  np.asarray(frame_angular_velocity)[..., None, :],
                                  np.asarray(frame_origin_velocity)[..., None, :], air_velocity, q_elements,
-                                 q_dot_elements, density, speed_of_sound)
+                                 q_dot_elements, density, speed_of_sound, tangents=tangents)
     if fairings_on:
         return forces
-    return ElementAeroForces(*(np.zeros_like(getattr(forces, f.name)) if f.name != "alpha" else forces.alpha
-                               for f in dataclasses.fields(ElementAeroForces)))
+    return ElementAeroForces(*(forces.alpha if f.name == "alpha" else None if getattr(forces, f.name) is None
+                               else np.zeros_like(getattr(forces, f.name)) for f in dataclasses.fields(ElementAeroForces)))
 
 
 def element_aero_forces_taichi(airfoil, length, xi, weights, section_angle, chord, ac_offset, root_position,

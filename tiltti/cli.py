@@ -18,6 +18,7 @@ COMMAND_MODULES: dict[str, str] = {
     "modes": "tiltti.modes_command",
     "validate": "tiltti.validation.command",
     "trim": "tiltti.trim_command",
+    "eigen": "tiltti.eigen_command",
 }
 
 

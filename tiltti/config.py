@@ -130,6 +130,17 @@ def _text(data: Mapping[str, Any], key: str, where: _Where, default: str) -> str
     return value
 
 
+def _choice(data: Mapping[str, Any], key: str, where: _Where, allowed: tuple[str, ...], default: str) -> str:
+    value = data.get(key, default)
+    if value not in allowed:
+        raise where.at(key).error(value, "one of " + ", ".join(repr(a) for a in allowed))
+    return value
+
+
+DRIVE_MODES = ("freewheeling", "constant_speed")
+WING_LOAD_MODES = ("fairings", "on", "off")
+
+
 def _vector3(data: Mapping[str, Any], key: str, where: _Where, bound: float, default=(0.0, 0.0, 0.0)):
     spot = where.at(key)
     value = data.get(key, list(default))
@@ -457,7 +468,11 @@ class RotorConfig:
     """Rotor: blade count, radius, speed, hub radius (blade root station), precone, collective.
 
     ``fan_plot_rpm`` = (lowest, highest, number of speeds) of the fan plot of ``tiltti modes``;
-    empty for none.
+    empty for none. ``drive``: ``"freewheeling"`` (the rotor azimuth is a degree of freedom, zero
+    shaft torque; the trim sets the collective) or ``"constant_speed"`` (powered at
+    ``rotor_speed_rpm``; the collective is the freewheeling one unless ``collective_pitch_deg`` is
+    set in a run). ``drive_inertia_kg_m2``: drive train (motor, shafts) about the shaft, turning
+    with the rotor.
     """
 
     blades: int
@@ -467,11 +482,13 @@ class RotorConfig:
     precone_deg: float = 0.0
     collective_pitch_deg: float = 0.0
     fan_plot_rpm: tuple[float, ...] = ()
+    drive: str = "freewheeling"
+    drive_inertia_kg_m2: float = 0.0
 
     @staticmethod
     def from_dict(data: Mapping[str, Any], where: _Where) -> "RotorConfig":
         names = ("blades", "radius_m", "rotor_speed_rpm", "hub_radius_m", "precone_deg", "collective_pitch_deg",
-                 "fan_plot_rpm")
+                 "fan_plot_rpm", "drive", "drive_inertia_kg_m2")
         _check_keys(data, names, where)
         radius = _number(data, "radius_m", where, 0.0, 100.0, low_inclusive=False)
         fan = data.get("fan_plot_rpm", [])
@@ -494,6 +511,8 @@ class RotorConfig:
             precone_deg=_number(data, "precone_deg", where, -20.0, 20.0, default=0.0),
             collective_pitch_deg=_number(data, "collective_pitch_deg", where, -90.0, 90.0, default=0.0),
             fan_plot_rpm=fan_values,
+            drive=_choice(data, "drive", where, DRIVE_MODES, "freewheeling"),
+            drive_inertia_kg_m2=_number(data, "drive_inertia_kg_m2", where, 0.0, 1.0e6, default=0.0),
         )
 
 
@@ -525,6 +544,88 @@ class BladeConfig:
 
 
 @dataclass(frozen=True)
+class GimbalConfig:
+    """Constant-velocity gimbal and the hub it carries (coupled model).
+
+    ``hub_inertia_kg_m2`` is about the gimbal centre in the spinning hub frame (x, z in the disk
+    plane, y along the shaft). ``delta3_deg``: pitch–flap coupling, pitch change
+    ``-tan(delta3) * flap`` (positive delta-3 lowers the pitch of a blade that flaps up).
+    ``locked``: the gimbal tilt is not a degree of freedom (the "gimbal locked" configuration).
+    """
+
+    stiffness_n_m_per_rad: float = 0.0
+    damping_n_m_s_per_rad: float = 0.0
+    delta3_deg: float = 0.0
+    hub_mass_kg: float = 0.0
+    hub_inertia_kg_m2: tuple[tuple[float, float, float], ...] = ((0.0,) * 3,) * 3
+    locked: bool = False
+
+    @staticmethod
+    def from_dict(data: Mapping[str, Any], where: _Where) -> "GimbalConfig":
+        names = ("stiffness_n_m_per_rad", "damping_n_m_s_per_rad", "delta3_deg", "hub_mass_kg",
+                 "hub_inertia_kg_m2", "locked")
+        _check_keys(data, names, where)
+        return GimbalConfig(
+            stiffness_n_m_per_rad=_number(data, "stiffness_n_m_per_rad", where, 0.0, 1.0e9, default=0.0),
+            damping_n_m_s_per_rad=_number(data, "damping_n_m_s_per_rad", where, 0.0, 1.0e7, default=0.0),
+            delta3_deg=_number(data, "delta3_deg", where, -75.0, 75.0, default=0.0),
+            hub_mass_kg=_number(data, "hub_mass_kg", where, 0.0, 1.0e5, default=0.0),
+            hub_inertia_kg_m2=_inertia_tensor(data, "hub_inertia_kg_m2", where),
+            locked=_boolean(data, "locked", where, False),
+        )
+
+
+@dataclass(frozen=True)
+class FlightConfig:
+    """Tunnel condition: wind speed (knots, converted once by the model builder) and air."""
+
+    airspeed_kt: float = 0.0
+    density_kg_m3: float = 1.225
+    speed_of_sound_m_s: float = 340.3
+
+    @staticmethod
+    def from_dict(data: Mapping[str, Any], where: _Where) -> "FlightConfig":
+        _check_keys(data, ("airspeed_kt", "density_kg_m3", "speed_of_sound_m_s"), where)
+        return FlightConfig(
+            airspeed_kt=_number(data, "airspeed_kt", where, 0.0, 500.0, default=0.0),
+            density_kg_m3=_number(data, "density_kg_m3", where, 0.0, 10.0, default=1.225, low_inclusive=False),
+            speed_of_sound_m_s=_number(data, "speed_of_sound_m_s", where, 100.0, 1000.0, default=340.3),
+        )
+
+
+@dataclass(frozen=True)
+class AerodynamicsConfig:
+    """Aerodynamic description of the coupled model.
+
+    ``rotor_description``: a built-in rotor aerodynamic description (``tiltti.aero``: airfoil,
+    chord, twist, root cutout, panels, tip sweep) by name. ``planform``: ``"straight"`` or
+    ``"swept-tip"``. ``wing_airfoil``: a shipped C81 table; ``wing_panels`` strips.
+    ``wing_loads``: ``"fairings"`` (wing aerodynamics with the fairings installed, none without),
+    ``"on"`` or ``"off"`` (to separate the mass and aerodynamic effects of the fairings).
+    """
+
+    rotor_description: str = "mtr_rotor_aero"
+    planform: str = "straight"
+    wing_airfoil: str = "naca0018"
+    wing_panels: int = 7
+    gauss_points: int = 3
+    wing_loads: str = "fairings"
+
+    @staticmethod
+    def from_dict(data: Mapping[str, Any], where: _Where) -> "AerodynamicsConfig":
+        names = ("rotor_description", "planform", "wing_airfoil", "wing_panels", "gauss_points", "wing_loads")
+        _check_keys(data, names, where)
+        return AerodynamicsConfig(
+            rotor_description=_text(data, "rotor_description", where, "mtr_rotor_aero"),
+            planform=_choice(data, "planform", where, ("straight", "swept-tip"), "straight"),
+            wing_airfoil=_text(data, "wing_airfoil", where, "naca0018"),
+            wing_panels=_integer(data, "wing_panels", where, 1, 100, default=7),
+            gauss_points=_integer(data, "gauss_points", where, 1, 8, default=3),
+            wing_loads=_choice(data, "wing_loads", where, WING_LOAD_MODES, "fairings"),
+        )
+
+
+@dataclass(frozen=True)
 class ModesSettings:
     """What ``tiltti modes`` reports: how many modes."""
 
@@ -548,11 +649,14 @@ class Configuration:
     pylon: PylonConfig | None = None
     rotor: RotorConfig | None = None
     blade: BladeConfig | None = None
+    gimbal: GimbalConfig | None = None
+    flight: FlightConfig | None = None
+    aerodynamics: AerodynamicsConfig | None = None
     modes: ModesSettings = ModesSettings()
     source: str = field(default="<dict>", compare=False)
 
 
-_SECTIONS = ("name", "wing", "pylon", "rotor", "blade", "modes")
+_SECTIONS = ("name", "wing", "pylon", "rotor", "blade", "gimbal", "flight", "aerodynamics", "modes")
 
 
 def configuration_from_dict(data: Mapping[str, Any], source: str = "<dict>") -> Configuration:
@@ -577,12 +681,19 @@ def configuration_from_dict(data: Mapping[str, Any], source: str = "<dict>") -> 
         blade = BladeConfig.from_dict(data["blade"], root.at("blade"), rotor.radius_m - rotor.hub_radius_m)
     if wing is None and blade is None:
         raise root.error("<no model>", "a [wing] table, or [rotor] with [blade], or both")
+    optional = {
+        "gimbal": GimbalConfig.from_dict,
+        "flight": FlightConfig.from_dict,
+        "aerodynamics": AerodynamicsConfig.from_dict,
+    }
+    extra = {key: build(data[key], root.at(key)) for key, build in optional.items() if key in data}
     return Configuration(
         name=_text(data, "name", root, ""),
         wing=wing,
         pylon=pylon,
         rotor=rotor,
         blade=blade,
+        **extra,
         modes=ModesSettings.from_dict(data.get("modes", {}), root.at("modes")),
         source=source,
     )

@@ -39,6 +39,7 @@ from tiltti.beam import (
     assemble_beam,
     gather,
     node_dofs,
+    section_kinematics,
     section_triad,
     shape_matrix,
 )
@@ -164,6 +165,8 @@ class CoupledStructure:
         N m/rad and N m s/rad, on each tilt axis.
     delta3:
         Pitch–flap coupling angle, rad.
+    gimbal_locked:
+        The gimbal tilt is held at zero (not a DOF).
     hub:
         Hub (rotating, tilting) mass properties in ``S`` about the gimbal centre.
     drive_inertia:
@@ -191,6 +194,7 @@ class CoupledStructure:
     gimbal_stiffness: float = 0.0
     gimbal_damping: float = 0.0
     delta3: float = 0.0
+    gimbal_locked: bool = False
     drive_inertia: float = 0.0
     blades: int = 3
     hub_radius: float = 0.0
@@ -226,7 +230,7 @@ class CoupledLayout:
     wing:
         Slice of the wing DOFs.
     gimbal:
-        Indices of beta_x, beta_z.
+        Indices of beta_x, beta_z (-1, -1 when the gimbal is locked).
     azimuth:
         Index of psi, or -1 at constant rotor speed.
     blades:
@@ -246,9 +250,10 @@ class CoupledLayout:
     @classmethod
     def of(cls, structure: CoupledStructure) -> CoupledLayout:
         n_w = structure.wing_mesh.n_dofs
-        gimbal = (n_w, n_w + 1)
-        azimuth = n_w + 2 if structure.freewheeling else -1
-        start = n_w + (3 if structure.freewheeling else 2)
+        n_g = 0 if structure.gimbal_locked else 2
+        gimbal = (-1, -1) if structure.gimbal_locked else (n_w, n_w + 1)
+        azimuth = n_w + n_g if structure.freewheeling else -1
+        start = n_w + n_g + (1 if structure.freewheeling else 0)
         n_b = structure.blade_mesh.n_dofs
         blades = tuple(slice(start + k * n_b, start + (k + 1) * n_b) for k in range(structure.blades))
         tip = node_dofs(structure.wing_mesh.n_elements, structure.wing_mesh.n_elements,
@@ -426,25 +431,10 @@ def beam_inertial_resultants(
 
 def _section_resultants(coords, mass_moments, angle, reference, frame: FrameMotion):
     """Per-section ``(sum_j mu_0j A_j, sum_ij mu_ij P_i x A_j)`` (eqs. (1)-(2) of tiltti.beam)."""
-    z, z_dot, z_ddot = coords
-    triad, D, D2, _ = section_triad(z[..., 3:6], angle)
-    positions = np.concatenate([(reference + z[..., 0:3])[..., None, :], triad], axis=-2)
-    rate, rate_ddot = z_dot[..., 3:6], z_ddot[..., 3:6]
-    velocity = np.concatenate([z_dot[..., None, 0:3],
-                               np.einsum("...jkm,...m->...jk", D, rate)], axis=-2)
-    accel = np.concatenate([
-        z_ddot[..., None, 0:3],
-        np.einsum("...jkm,...m->...jk", D, rate_ddot)
-        + np.einsum("...jkmn,...m,...n->...jk", D2, rate, rate),
-    ], axis=-2)
-    omega = frame.angular_velocity
-    alpha = frame.angular_acceleration
-    accel = (accel + np.cross(alpha, positions) + np.cross(omega, np.cross(omega, positions))
-             + 2.0 * np.cross(omega, velocity))
-    accel[..., 0, :] += frame.origin_acceleration
-    force = np.einsum("...j,...jk->...k", mass_moments[..., 0, :], accel)
+    kin = section_kinematics(*coords, angle, reference, frame)
+    force = np.einsum("...j,...jk->...k", mass_moments[..., 0, :], kin.accel)
     moment = np.einsum("...ij,...ijk->...k", mass_moments,
-                       np.cross(positions[..., :, None, :], accel[..., None, :, :]))
+                       np.cross(kin.position[..., :, None, :], kin.accel[..., None, :, :]))
     return force, moment
 
 
@@ -505,7 +495,7 @@ def structural_residual(
     residual = np.zeros(layout.n_dofs)
     wing = layout.wing
     residual[wing] = assemble_beam(structure.wing_mesh, FrameMotion(), q[wing], q_dot[wing],
-                                   q_ddot[wing]).force
+                                   q_ddot[wing], tangents=False).force
     if structure.wing_damping is not None:
         residual[wing] += structure.wing_damping @ q_dot[wing]
     links = chain_links(structure, controls, *_parent_vectors(layout, (q, q_dot, q_ddot)), time)
@@ -517,13 +507,13 @@ def structural_residual(
     for blade, link in zip(layout.blades, links.blades):
         frame = frame_motion_of(link)
         residual[blade] += assemble_beam(structure.blade_mesh, frame, q[blade], q_dot[blade],
-                                         q_ddot[blade]).force
+                                         q_ddot[blade], tangents=False).force
         parent_force += generalized_force(
             link, *beam_inertial_resultants(structure.blade_mesh, frame, q[blade], q_dot[blade],
                                             q_ddot[blade]))
-    gx, gz = layout.gimbal
-    residual[gx] += structure.gimbal_stiffness * q[gx] + structure.gimbal_damping * q_dot[gx]
-    residual[gz] += structure.gimbal_stiffness * q[gz] + structure.gimbal_damping * q_dot[gz]
+    if not structure.gimbal_locked:
+        for g in layout.gimbal:
+            residual[g] += structure.gimbal_stiffness * q[g] + structure.gimbal_damping * q_dot[g]
     _add_parent(residual, layout, parent_force)
     return residual
 
@@ -624,7 +614,7 @@ def aerodynamic_forces(
             _element_roots(mesh), np.broadcast_to(link.angular_velocity, (mesh.n_elements, 3)),
             np.broadcast_to(link.origin_velocity, (mesh.n_elements, 3)), air_blade,
             gather(q[blade], mesh.dof_map), gather(q_dot[blade], mesh.dof_map),
-            aero_model.density, aero_model.speed_of_sound,
+            aero_model.density, aero_model.speed_of_sound, tangents=False,
         )
         _scatter(out, mesh, blade.start, forces.force)
         force, moment = element_aero_resultant(forces, mesh.element_lengths, points.weights)
@@ -640,7 +630,7 @@ def aerodynamic_forces(
             aero_model.wing_airfoil, wmesh.element_lengths, wpoints, aero_model.wing_section_angle,
             aero_model.wing_chord, aero_model.wing_ac_offset, np.zeros(3), np.zeros(3), air_wing,
             gather(q[layout.wing], wmesh.dof_map), gather(q_dot[layout.wing], wmesh.dof_map),
-            aero_model.density, aero_model.speed_of_sound,
+            aero_model.density, aero_model.speed_of_sound, tangents=False,
         )
         _scatter(out, wmesh, 0, forces.force)
     if with_thrust:
@@ -703,12 +693,17 @@ def linearize(residual, q, q_dot, q_ddot, position_step: float = 1e-6,
     """
     n = q.shape[0]
     mats = []
+    base = residual(q, q_dot, q_ddot)
     for slot, base_step in enumerate((position_step, rate_step, None)):
         cols = np.empty((n, n))
         for j in range(n):
             args_p = [q.copy(), q_dot.copy(), q_ddot.copy()]
+            if base_step is None:  # affine: one forward difference with a unit step is exact
+                args_p[slot][j] += 1.0
+                cols[:, j] = residual(*args_p) - base
+                continue
             args_m = [q.copy(), q_dot.copy(), q_ddot.copy()]
-            step = 1.0 if base_step is None else base_step * (1.0 + abs(args_p[slot][j]))
+            step = base_step * (1.0 + abs(args_p[slot][j]))
             args_p[slot][j] += step
             args_m[slot][j] -= step
             cols[:, j] = (residual(*args_p) - residual(*args_m)) / (2.0 * step)
@@ -819,6 +814,8 @@ def trim_axial(
     rotor_radius: float,
     tolerance: float = 1e-9,
     max_iterations: int = 25,
+    inflow_guess: float | None = None,
+    max_collective_step: float = 0.05,
 ) -> CoupledTrim:
     """Freewheeling (zero shaft torque) or constant-speed steady state in axial flow.
 
@@ -863,32 +860,49 @@ def trim_axial(
         return np.concatenate([structural - aero_force, [thrust - momentum]])
 
     x = np.zeros(keep.size + (2 if free else 1))
-    x[keep.size] = aero_model.induced_velocity
+    x[keep.size] = aero_model.induced_velocity if inflow_guess is None else inflow_guess
     if free:
         x[keep.size + 1] = collective_guess
     f = equations(x)
-    scale = np.maximum(np.abs(f), 1e-6 * (np.abs(f).max() + 1.0))
-    converged, iterations = False, 0
-    for iterations in range(1, max_iterations + 1):
+    # one scale per kind of row: structural rows by their largest entry, momentum by its own
+    scale = np.full(f.size, max(np.abs(f[:-1]).max(), 1e-12))
+    scale[-1] = max(abs(f[-1]), aero_model.density * area * (aero_model.airspeed + 1.0) ** 2)
+
+    def jacobian(x, f):
         jac = np.empty((f.size, x.size))
         for j in range(x.size):
             step = 1e-7 * (1.0 + abs(x[j]))
             trial_x = x.copy()
             trial_x[j] += step
             jac[:, j] = (equations(trial_x) - f) / step
+        return jac
+
+    # Newton with the forward-difference Jacobian, kept (chord method) while each step at least
+    # halves the residual; recomputed otherwise.
+    converged, iterations = False, 0
+    jac = jacobian(x, f)
+    norm = np.max(np.abs(f / scale))
+    for iterations in range(1, max_iterations + 1):
         delta = np.linalg.solve(jac / scale[:, None], -f / scale)
+        if free and abs(delta[-1]) > max_collective_step:
+            delta *= max_collective_step / abs(delta[-1])
         x = x + delta
         f = equations(x)
-        if np.max(np.abs(f / scale)) < tolerance:
+        new_norm = np.max(np.abs(f / scale))
+        if new_norm < tolerance:
+            norm = new_norm
             converged = True
             break
+        if new_norm > 0.5 * norm:
+            jac = jacobian(x, f)
+        norm = new_norm
     q, inflow, collective = unpack(x)
     controls = Controls(collective=collective)
     trimmed = _with_inflow(model, inflow)
     _, thrust = aerodynamic_forces(trimmed.structure, trimmed.aero, controls, q, q_dot, 0.0,
                                    with_thrust=True)
     return CoupledTrim(q, q_dot, controls, float(inflow), float(thrust), converged, iterations,
-                       float(np.max(np.abs(f / scale))))
+                       float(norm))
 
 
 def multiblade_transform(layout: CoupledLayout, azimuth: float, rotor_speed: float):

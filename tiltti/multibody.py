@@ -40,6 +40,11 @@ def skew(vector: np.ndarray) -> np.ndarray:
     return np.array([[0.0 * w[0], -w[2], w[1]], [w[2], 0.0 * w[0], -w[0]], [-w[1], w[0], 0.0 * w[0]]])
 
 
+def _cross(a: np.ndarray, b: np.ndarray) -> np.ndarray:
+    """``a x b`` of two 3-vectors (np.cross costs ~20x more at this size; the chain calls it often)."""
+    return np.array([a[1] * b[2] - a[2] * b[1], a[2] * b[0] - a[0] * b[2], a[0] * b[1] - a[1] * b[0]])
+
+
 def rotation_about(axis: np.ndarray, angle: float) -> np.ndarray:
     """Rotation matrix of a right-hand rotation by ``angle`` about the unit ``axis`` (Rodrigues).
 
@@ -305,13 +310,13 @@ def chain_motion(
         W_p, V_p = parent.angular_partial, parent.velocity_partial
         omega_carried = rt @ w_p
         omega = omega_carried + w_rel
-        alpha = rt @ al_p + np.cross(omega_carried, w_rel) + w_rel_rate
+        alpha = rt @ al_p + _cross(omega_carried, w_rel) + w_rel_rate
         W = rt @ W_p + w_rel_partial
-        v = rt @ (v_p + np.cross(w_p, arm))
-        a = rt @ (a_p + np.cross(al_p, arm) + np.cross(w_p, np.cross(w_p, arm)))
+        v = rt @ (v_p + _cross(w_p, arm))
+        a = rt @ (a_p + _cross(al_p, arm) + _cross(w_p, _cross(w_p, arm)))
         V = rt @ (V_p - skew(arm) @ W_p)
         if slide is not None:
-            a = a + rt @ (2.0 * np.cross(w_p, slide) * s_dot) + e * s_ddot
+            a = a + rt @ (2.0 * _cross(w_p, slide) * s_dot) + e * s_ddot
             v = v + e * s_dot
             V = V + np.outer(e, grad)
         motion = LinkMotion(

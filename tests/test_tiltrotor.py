@@ -1,0 +1,63 @@
+"""The coupled model built from a configuration, and its linearized eigenanalysis."""
+
+from __future__ import annotations
+
+import math
+
+import numpy as np
+import pytest
+
+from tiltti.config import builtin_model_path, load_configuration, replaced
+from tiltti.tiltrotor import coupled_model, eigenanalysis, isolated_wing_modes
+
+
+@pytest.fixture(scope="module")
+def baseline():
+    return load_configuration(builtin_model_path("mtr_baseline"))
+
+
+def _reduced(config):
+    """Fewer elements (wing 2, blades 2): the same physics, a fast test model."""
+    config = replaced(config, "wing.elements", 2)
+    config = replaced(config, "blade.node_station_m", [])
+    return replaced(config, "blade.elements", 2)
+
+
+def test_baseline_builds_with_the_dof_layout_of_the_brief(baseline):
+    model, operation = coupled_model(baseline)
+    layout = model.layout
+    # wing 6 elements (54) + gimbal 2 + azimuth 1 + three blades of 6 elements (54 each)
+    assert layout.n_dofs == 54 + 2 + 1 + 3 * 54
+    assert operation.freewheeling and operation.rotor_speed == pytest.approx(1050 * math.pi / 30)
+    # 5 aerodynamic panels x 3 Gauss points on each blade, all weights positive inside the panels
+    points = model.aero.blade_points
+    assert np.count_nonzero(points.weights) >= 15
+    covered = np.sum(points.weights * model.structure.blade_mesh.element_lengths[:, None])
+    assert covered == pytest.approx((1.0 - 0.2) * 0.724, rel=1e-12)  # root cutout 0.2 R to the tip
+    locked = replaced(baseline, "gimbal.locked", True)
+    assert coupled_model(locked)[0].layout.n_dofs == layout.n_dofs - 2
+    constant = replaced(baseline, "rotor.drive", "constant_speed")
+    assert coupled_model(constant)[0].layout.azimuth == -1
+
+
+def test_missing_tables_are_named():
+    config = load_configuration(builtin_model_path("mtr_wing"))
+    with pytest.raises(ValueError, match=r"\[rotor\].*\[blade\].*\[gimbal\]"):
+        coupled_model(config)
+
+
+def test_eigenanalysis_finds_the_wing_modes(baseline):
+    config = _reduced(baseline)
+    result = eigenanalysis(config, 100.0)
+    assert result.trim_converged
+    # the freewheeling collective at 100 kt is near the rigid-blade trim (~40 deg, tiltti.trim);
+    # blade elasticity shifts it by a few degrees
+    assert 30.0 < math.degrees(result.collective) < 50.0
+    _, isolated, _ = isolated_wing_modes(config)
+    found = result.frequency_hz[result.wing_mode_index]
+    # each wing mode is clearly identified and near its isolated frequency (the rotor adds ~3 %
+    # of the pylon's mass and its aerodynamics): within 5 %
+    assert np.all(result.wing_mode_share > 0.8)
+    np.testing.assert_allclose(found, isolated / (2 * math.pi), rtol=0.05)
+    # structural damping alone is 1.0 / 1.2 / 1.8 %; the modes stay stable at 100 kt
+    assert np.all(result.damping_ratio[result.wing_mode_index] > 0.0)

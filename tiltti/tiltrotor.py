@@ -1,0 +1,253 @@
+"""The coupled tiltrotor model built from a configuration, and its linearized eigenanalysis.
+
+:func:`coupled_model` turns a :class:`tiltti.config.Configuration` with ``[wing]``, ``[pylon]``,
+``[rotor]``, ``[blade]``, ``[gimbal]``, ``[flight]`` and ``[aerodynamics]`` into the
+:class:`tiltti.coupled.CoupledModel` (SI units, radians; degrees, rpm and knots converted here,
+once). :func:`eigenanalysis` trims it in axial flow, linearizes in multiblade coordinates and
+returns frequencies and damping of every mode with the wing beam, chord and torsion modes
+identified: the cross-check of the transient perturbation method (physics brief).
+"""
+
+from __future__ import annotations
+
+import dataclasses
+import math
+from dataclasses import dataclass
+
+import numpy as np
+
+from tiltti.aero import beam_aero_points, load_rotor_aero
+from tiltti.c81 import shipped_airfoil
+from tiltti.config import Configuration, builtin_model_path, replaced
+from tiltti.coupled import (
+    CoupledAero,
+    CoupledModel,
+    CoupledStructure,
+    CoupledTrim,
+    multiblade_linearization,
+    state_matrix,
+    trim_axial,
+)
+from tiltti.multibody import RigidInertia
+from tiltti.structure import blade_mesh, dof_layout, wing_mesh, wing_model
+from tiltti.trim import KNOT  # m/s per knot
+
+WING_MODES = ("beam", "chord", "torsion")
+
+
+@dataclass(frozen=True)
+class RotorOperation:
+    """Operating point of the rotor: speed (rad/s), radius (m), drive mode."""
+
+    rotor_speed: float
+    radius: float
+    freewheeling: bool
+
+
+def _tip_sweep(planforms: dict[str, float], planform: str, source: str) -> float:
+    """Tip sweep (rad) of a planform of the rotor description (``"straight"``: 0)."""
+    if planform == "straight":
+        return 0.0
+    if planform not in planforms:
+        raise ValueError(f"{source}: aerodynamics.planform = {planform!r}; the rotor description has "
+                         f"{', '.join(sorted(planforms))}")
+    return planforms[planform]
+
+
+def _require(config: Configuration, *sections: str) -> None:
+    missing = [s for s in sections if getattr(config, s) is None]
+    if missing:
+        raise ValueError(
+            f"{config.source}: the coupled model needs the tables {', '.join('[' + m + ']' for m in missing)}"
+        )
+
+
+def coupled_model(config: Configuration) -> tuple[CoupledModel, RotorOperation]:
+    """The coupled wing–pylon–gimbal–rotor model of ``config`` with its aerodynamics.
+
+    Wing structural damping: the Caughey series fitted to ``wing.structural_damping`` on the
+    wing with its (rotorless) pylon (:func:`tiltti.structure.wing_model`), applied to the wing
+    DOFs. Blade aerodynamics from the built-in rotor description ``aerodynamics.rotor_description``
+    (airfoil, chord, twist, panels); the swept-tip planform is represented by its aerodynamic
+    effect only: the aerodynamic centre of the swept part lies aft of the (straight) elastic axis
+    by ``(r - r_sweep) tan(tip_sweep)`` (the elastic axis of the beam model is straight).
+    """
+    _require(config, "wing", "pylon", "rotor", "blade", "gimbal", "flight", "aerodynamics")
+    rotor, gimbal, flight, aero_cfg = config.rotor, config.gimbal, config.flight, config.aerodynamics
+    speed = rotor.rotor_speed_rpm * 2.0 * math.pi / 60.0
+    wing = wing_mesh(config.wing, pylon=None)
+    damping = wing_model(config).damping if config.wing.structural_damping else None
+    pylon = RigidInertia(mass=config.pylon.mass_kg, cg=np.array(config.pylon.cg_offset_m),
+                         inertia=np.array(config.pylon.inertia_kg_m2))
+    hub = RigidInertia(mass=gimbal.hub_mass_kg, inertia=np.array(gimbal.hub_inertia_kg_m2))
+    blade_length = rotor.radius_m - rotor.hub_radius_m
+    blade = blade_mesh(config.blade, blade_length, 0.0)
+    structure = CoupledStructure(
+        wing_mesh=wing, pylon=pylon, blade_mesh=blade, hub=hub, wing_damping=damping,
+        sweep=math.radians(config.wing.sweep_deg),
+        wing_pylon_angle=math.radians(config.pylon.wing_pylon_angle_deg),
+        hub_ahead_of_tip=config.pylon.hub_ahead_of_tip_m,
+        gimbal_stiffness=gimbal.stiffness_n_m_per_rad, gimbal_damping=gimbal.damping_n_m_s_per_rad,
+        delta3=math.radians(gimbal.delta3_deg), gimbal_locked=gimbal.locked,
+        drive_inertia=rotor.drive_inertia_kg_m2, blades=rotor.blades, hub_radius=rotor.hub_radius_m,
+        precone=math.radians(rotor.precone_deg), freewheeling=rotor.drive == "freewheeling",
+        rotor_speed=speed,
+    )
+    description, planforms = load_rotor_aero(builtin_model_path(aero_cfg.rotor_description))
+    if abs(description.radius - rotor.radius_m) > 1e-9:
+        raise ValueError(
+            f"{config.source}: rotor.radius_m = {rotor.radius_m} differs from the aerodynamic "
+            f"description {aero_cfg.rotor_description!r} ({description.radius} m)"
+        )
+    tip_sweep = _tip_sweep(planforms, aero_cfg.planform, config.source)
+    edges_m = np.asarray(description.panel_edges) * rotor.radius_m - rotor.hub_radius_m
+    points = beam_aero_points(blade.element_lengths, edges_m, aero_cfg.gauss_points)
+    r_over_R = (points.station + rotor.hub_radius_m) / rotor.radius_m
+    twist = np.interp(r_over_R, description.twist_stations, description.twist)
+    aft = np.where(r_over_R > description.sweep_start,
+                   (r_over_R - description.sweep_start) * rotor.radius_m * math.tan(tip_sweep), 0.0)
+    wing_edges = np.linspace(0.0, config.wing.semispan_m, aero_cfg.wing_panels + 1)
+    wing_points = beam_aero_points(wing.element_lengths, wing_edges, 2)
+    wing_chord = config.wing.sections.at("chord", wing_points.station)
+    wing_loads = {"on": True, "off": False, "fairings": config.wing.fairings.installed}[aero_cfg.wing_loads]
+    aero_model = CoupledAero(
+        blade_airfoil=shipped_airfoil(description.airfoil), blade_points=points,
+        blade_section_angle=twist, blade_chord=np.full_like(twist, description.chord),
+        blade_ac_offset=description.ac_offset - aft,
+        wing_airfoil=shipped_airfoil(aero_cfg.wing_airfoil), wing_points=wing_points,
+        # ESTIMATE: wing elastic axis at the quarter chord, zero incidence
+        wing_section_angle=np.zeros_like(wing_points.xi), wing_chord=wing_chord,
+        wing_ac_offset=np.zeros_like(wing_points.xi), wing_loads=wing_loads,
+        airspeed=flight.airspeed_kt * KNOT, induced_velocity=0.0, density=flight.density_kg_m3,
+        speed_of_sound=flight.speed_of_sound_m_s,
+    )
+    return CoupledModel(structure, aero_model), RotorOperation(speed, rotor.radius_m, structure.freewheeling)
+
+
+# ---------------------------------------------------------------------------------------------
+# Eigenanalysis
+# ---------------------------------------------------------------------------------------------
+
+
+@dataclass(frozen=True)
+class Eigenanalysis:
+    """Linearized stability of the coupled model at one condition.
+
+    Attributes
+    ----------
+    airspeed_kt, collective, induced_velocity, trim_converged:
+        The condition and its trim.
+    frequency_hz, damping_ratio, decay_rate:
+        Every oscillatory mode (positive frequency), sorted by frequency; decay rate
+        ``-Re(lambda)`` (1/s; positive = stable).
+    wing_mode_index:
+        Index into the arrays above of the wing beam, chord and torsion modes (-1 if not found).
+    wing_mode_share:
+        For each of them, the share of the isolated wing mode in the eigenvector.
+    """
+
+    airspeed_kt: float
+    collective: float
+    induced_velocity: float
+    trim_converged: bool
+    frequency_hz: np.ndarray
+    damping_ratio: np.ndarray
+    decay_rate: np.ndarray
+    wing_mode_index: np.ndarray
+    wing_mode_share: np.ndarray
+
+
+def isolated_wing_modes(config: Configuration) -> tuple[np.ndarray, np.ndarray, list[str]]:
+    """Mass-normalised shapes (n_w, 3) and frequencies (rad/s) of the wing + pylon beam, chord and
+    torsion modes, chosen by their dominant DOF kind (flap, lag, torsion) among the lowest modes."""
+    model = wing_model(config)
+    w2, shapes = np.linalg.eig(np.linalg.solve(model.mass, model.stiffness))
+    order = np.argsort(w2.real)
+    w2, shapes = w2.real[order], shapes.real[:, order]
+    kinds, _ = dof_layout(model.mesh.element_lengths)
+    wanted = {"beam": "flap", "chord": "lag", "torsion": "torsion"}
+    chosen, freqs = [], []
+    for label in WING_MODES:
+        for j in range(shapes.shape[1]):
+            if j in chosen:
+                continue
+            phi = shapes[:, j]
+            energy = phi * (model.stiffness @ phi)
+            share = {k: energy[kinds == k].sum() for k in ("flap", "lag", "torsion", "axial")}
+            if max(share, key=share.get) == wanted[label]:
+                chosen.append(j)
+                freqs.append(math.sqrt(max(w2[j], 0.0)))
+                break
+    phi = shapes[:, chosen]
+    phi = phi / np.sqrt(np.einsum("ij,ik,kj->j", phi, model.mass, phi))
+    return phi, np.array(freqs), list(WING_MODES)
+
+
+def rigid_trim(config: Configuration):
+    """Freewheeling trim of the rigid-blade rotor (``tiltti.trim``) at the configuration's
+    airspeed and rotor speed: the starting point of the elastic coupled trim."""
+    from tiltti.trim import freewheel_trim
+
+    description, planforms = load_rotor_aero(builtin_model_path(config.aerodynamics.rotor_description))
+    description = description.with_planform(_tip_sweep(planforms, config.aerodynamics.planform, config.source))
+    return freewheel_trim(description, shipped_airfoil(description.airfoil),
+                          config.flight.airspeed_kt * KNOT,
+                          rotor_speed=config.rotor.rotor_speed_rpm * 2.0 * math.pi / 60.0)
+
+
+def eigenanalysis(
+    config: Configuration,
+    airspeed_kt: float,
+    collective_guess_deg: float = 30.0,
+    collective_deg: float | None = None,
+) -> Eigenanalysis:
+    """Trim (axial flow), linearize in multiblade coordinates, solve the eigenproblem.
+
+    ``collective_deg`` fixes the collective (constant-speed runs at the freewheeling collective);
+    otherwise the freewheeling trim finds it from ``collective_guess_deg``. Wing modes are
+    identified by the largest projection ``|phi_i^T M_w x_w|`` of the (mass-normalised)
+    eigenvector's wing part on the isolated wing modes.
+    """
+    condition = replaced(config, "flight.airspeed_kt", float(airspeed_kt))
+    model, operation = coupled_model(condition)
+    rigid = rigid_trim(condition)
+    if collective_deg is not None:
+        guess = math.radians(collective_deg)
+    elif bool(rigid.converged[0]):
+        guess = float(rigid.collective[0])
+    else:
+        guess = math.radians(collective_guess_deg)
+    trim: CoupledTrim = trim_axial(model, guess, operation.rotor_speed, operation.radius,
+                                   inflow_guess=float(rigid.induced_velocity[0]))
+    trimmed = dataclasses.replace(model, aero=dataclasses.replace(model.aero, induced_velocity=trim.induced_velocity))
+    system = multiblade_linearization(trimmed, trim, operation.rotor_speed)
+    eigenvalues, vectors = np.linalg.eig(state_matrix(system))
+    n = system.mass.shape[0]
+    positive = eigenvalues.imag > 1e-6
+    eigenvalues, vectors = eigenvalues[positive], vectors[:n, positive]
+    order = np.argsort(eigenvalues.imag)
+    eigenvalues, vectors = eigenvalues[order], vectors[:, order]
+    # mass-normalise the displacement parts
+    norms = np.sqrt(np.abs(np.einsum("ij,ik,kj->j", vectors.conj(), system.mass, vectors)))
+    vectors = vectors / norms
+    phi, _, _ = isolated_wing_modes(condition)
+    wing = model.layout.wing
+    wing_mass = wing_model(condition).mass
+    projection = np.abs(phi.T @ wing_mass @ vectors[wing])  # (3, modes)
+    index = np.full(3, -1)
+    share = np.zeros(3)
+    taken: set[int] = set()
+    for i in np.argsort(-projection.max(axis=1)):
+        for j in np.argsort(-projection[i]):
+            if j not in taken:
+                index[i], share[i] = j, projection[i, j]
+                taken.add(int(j))
+                break
+    frequency = eigenvalues.imag / (2.0 * math.pi)
+    decay = -eigenvalues.real
+    return Eigenanalysis(
+        airspeed_kt=float(airspeed_kt), collective=trim.controls.collective,
+        induced_velocity=trim.induced_velocity, trim_converged=trim.converged,
+        frequency_hz=frequency, damping_ratio=decay / np.abs(eigenvalues), decay_rate=decay,
+        wing_mode_index=index, wing_mode_share=share,
+    )
