@@ -28,6 +28,16 @@ def small_tiltrotor_like_structure() -> BlockArrowStructure:
     )
 
 
+def uniform_bandwidth_structure() -> BlockArrowStructure:
+    """The same DOF split with one half-bandwidth for every block (the static-loop band LU)."""
+    n = 18 + 3 + 27
+    return BlockArrowStructure.from_ranges(
+        n,
+        blocks=[(21, 30, 4), (0, 12, 4), (30, 39, 4), (39, 48, 4)],
+        coupling=[(18, 21), (12, 18)],
+    )
+
+
 def random_structured_matrices(structure, n_cases, rng):
     """Diagonally dominant (so no pivoting is needed in the bands) non-symmetric matrices."""
     pattern = structure.pattern()
@@ -63,11 +73,14 @@ def test_scatter_equals_pack(taichi_runtime):
     np.testing.assert_array_equal(packed, structure.pack(a))
 
 
-@pytest.mark.parametrize("storage_kind", ["block_arrow", "dense"])
+@pytest.mark.parametrize("storage_kind", ["block_arrow", "block_arrow_uniform", "dense"])
 def test_structured_solve_matches_numpy(taichi_runtime, storage_kind):
     rng = np.random.default_rng(3)
-    structure = small_tiltrotor_like_structure()
-    storage = BlockArrowTangent(structure) if storage_kind == "block_arrow" else DenseTangent(48)
+    if storage_kind == "block_arrow_uniform":
+        structure = uniform_bandwidth_structure()
+    else:
+        structure = small_tiltrotor_like_structure()
+    storage = DenseTangent(48) if storage_kind == "dense" else BlockArrowTangent(structure)
     a = random_structured_matrices(structure, 5, rng)
     if storage_kind == "dense":
         a[:, 3, 40] = 2.0  # dense storage takes any entry
@@ -79,8 +92,9 @@ def test_structured_solve_matches_numpy(taichi_runtime, storage_kind):
     np.testing.assert_allclose(x, np.linalg.solve(a, rhs[..., None])[..., 0], rtol=0, atol=1e-12)
 
 
-def test_singular_and_violation_are_reported(taichi_runtime):
-    structure = small_tiltrotor_like_structure()
+@pytest.mark.parametrize("uniform", [False, True], ids=["mixed-bandwidths", "uniform-bandwidth"])
+def test_singular_and_violation_are_reported(taichi_runtime, uniform):
+    structure = uniform_bandwidth_structure() if uniform else small_tiltrotor_like_structure()
     storage = BlockArrowTangent(structure)
     rng = np.random.default_rng(4)
     a = random_structured_matrices(structure, 2, rng)
