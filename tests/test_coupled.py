@@ -93,6 +93,16 @@ def test_residual_is_lagrange_equations_of_the_kinetic_energy():
     np.testing.assert_allclose(inertial, lagrange, rtol=0, atol=1e-5 * scale)
 
 
+def _vacuum_frequencies(structure, time):
+    """Oscillation frequencies (rad/s) of the structure linearized about rest at ``time``."""
+    n = structure.layout.n_dofs
+    zero = np.zeros(n)
+    system = linearize(lambda q, qd, qdd: structural_residual(structure, Controls(), q, qd, qdd, time),
+                       zero, zero, zero)
+    eig = np.linalg.eigvals(state_matrix(system))
+    return np.abs(eig.imag[eig.imag > 0])
+
+
 def test_pylon_on_the_chain_matches_the_beam_rigid_body():
     # With a massless rotor (blade and hub masses 1e-9 of the pylon's) the coupled wing modes
     # are those of the wing with the pylon as a tiltti.beam.RigidBody on the tip, whose inertia
@@ -104,13 +114,7 @@ def test_pylon_on_the_chain_matches_the_beam_rigid_body():
         drive_inertia=0.0, freewheeling=False, rotor_speed=0.0, gimbal_stiffness=1e3,
         delta3=0.0,
     )
-    controls = Controls()
-    n = structure.layout.n_dofs
-    zero = np.zeros(n)
-    system = linearize(lambda q, qd, qdd: structural_residual(structure, controls, q, qd, qdd, 0.0),
-                       zero, zero, zero)
-    eig = np.linalg.eigvals(state_matrix(system))
-    coupled = np.sort(np.abs(eig.imag[eig.imag > 0]))[:4]
+    coupled = np.sort(_vacuum_frequencies(structure, time=0.0))[:4]
 
     turn = rotation_z(structure.wing_pylon_angle - structure.sweep)
     body = RigidBody(mass=PYLON.mass, cg_offset=turn @ PYLON.cg,
@@ -138,13 +142,7 @@ def test_gimbal_frequencies_in_vacuum_match_the_closed_form():
         hub=RigidInertia(mass=2.0), drive_inertia=0.0, precone=0.0, delta3=0.0,
         freewheeling=False, rotor_speed=speed, gimbal_stiffness=spring, hub_radius=hub_radius,
     )
-    controls = Controls()
-    n = structure.layout.n_dofs
-    zero = np.zeros(n)
-    system = linearize(lambda q, qd, qdd: structural_residual(structure, controls, q, qd, qdd, 0.3),
-                       zero, zero, zero)
-    eig = np.linalg.eigvals(state_matrix(system))
-    frequencies = np.abs(eig.imag[eig.imag > 0])
+    frequencies = _vacuum_frequencies(structure, time=0.3)
     polar = 3 * mass * ((hub_radius + length) ** 3 - hub_radius**3) / 3.0
     diametral = 0.5 * polar
     a = polar * speed / (2 * diametral)
