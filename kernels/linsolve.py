@@ -448,12 +448,10 @@ class BlockArrowTangent:
         n = structure.n_dofs
         nc = structure.n_coupling
         n_blocks = structure.n_blocks
-        sizes = structure.block_sizes
         d_off = lay["coupling"]
         violation = lay["violation"]
         size = lay["size"]
-        starts = tuple(int(s) for s in np.concatenate([[0], np.cumsum(sizes)]))
-        nc_start = starts[-1]
+        nc_start = n - nc  # first elimination position of the coupling set
         # work: right-hand side / solution in structured order (n), then pivot rows (nc)
         self.work_size = n + max(nc, 1)
         piv0 = n
