@@ -6,7 +6,9 @@ MTR-class rotor, with its straight and swept-tip planforms); the configuration o
 trimmed (rigid blades, uniform inflow, axial flow) for every airspeed in one batch; with
 ``--blade BLADE.toml`` (a ``tiltti.config`` file with ``[rotor]`` and ``[blade]``, e.g. the built-in
 ``mtr_blade.toml``) the elastic straight blade is trimmed too, on its steady deflected state (its
-own pretwist and chord; airfoil, root cutout and air from CONFIG). The table is printed and the
+own pretwist and chord; airfoil, root cutout and air from CONFIG), all airspeeds in one batch on
+the Taichi element kernels (``tiltti.trim.elastic_freewheel_trim_batched``; ``--backend numpy``
+runs the per-case numpy reference instead). The table is printed and the
 collective plotted (PNG). Airspeeds without a freewheeling state (at low speed the
 profile torque exceeds what the wind can supply) are printed as ``none``.
 """
@@ -106,8 +108,12 @@ def run(args) -> int:
             blade = load_configuration(args.blade)
         except (ConfigError, OSError) as error:
             raise SystemExit(f"tiltti trim: --blade: {error}") from None
-        results["straight-elastic"] = trim.elastic_freewheel_trim(blade, description, airfoil, airspeed,
-                                                                  rotor_speed=rotor_speed)
+        # all airspeeds in one batch on the Taichi element kernels; --backend numpy: the per-case reference
+        elastic = trim.elastic_freewheel_trim_batched if args.backend == "taichi" else trim.elastic_freewheel_trim
+        try:
+            results["straight-elastic"] = elastic(blade, description, airfoil, airspeed, rotor_speed=rotor_speed)
+        except ValueError as error:
+            raise SystemExit(f"tiltti trim: --blade {args.blade}: {error}") from None
     airspeed_kt = airspeed / trim.KNOT
     rpm = rotor_speed * 30.0 / np.pi
     print(f"{description.name}: freewheeling trim at {rpm:.0f} rpm, uniform inflow, axial flow")
