@@ -1,0 +1,229 @@
+"""The Taichi coupled residual (tiltti.coupled_taichi) against the numpy reference (tiltti.coupled).
+
+Tolerance: both sides evaluate the same float64 formulas and differ only in the order of the
+sums, so they agree to round-off of the largest terms (measured: ~4e-15 of the largest entry of
+each block). Each DOF block (wing, gimbal + azimuth, each blade) is compared at 1e-10 of that
+block's largest entry: five orders above round-off, and far below every physical term the
+kernel has to include (the smallest, e.g. the gimbal damper or the Caughey damping, are checked
+separately as differences, each at least 1e-6 of its block).
+"""
+
+from __future__ import annotations
+
+import dataclasses
+import math
+
+import numpy as np
+import pytest
+
+from tiltti.beam import BeamMesh, RigidBody, uniform_mesh
+from tiltti.config import builtin_model_path, load_configuration, replaced
+from tiltti.coupled import Controls, CoupledStructure, SwashplateExcitation, structural_residual
+from tiltti.coupled_taichi import CoupledBatch, structural_residuals
+from tiltti.multibody import RigidInertia
+from tiltti.tiltrotor import coupled_model
+
+TOLERANCE = 1e-10
+
+PYLON = RigidInertia(mass=60.0, cg=np.array([0.01, 0.05, -0.02]),
+                     inertia=np.array([[4.2, 0.1, 0.0], [0.1, 0.75, 0.05], [0.0, 0.05, 4.0]]))
+HUB = RigidInertia(mass=2.0, cg=np.array([0.0, 0.003, 0.0]), inertia=np.diag([0.01, 0.02, 0.01]))
+
+
+def _wing(elements=2):
+    return uniform_mesh(0.927, elements, mass_per_length=10.0, flap_stiffness=2.1e4,
+                        lag_stiffness=8.5e4, torsion_stiffness=3.2e4, axial_stiffness=5e7,
+                        mass_radius_chordwise=0.1, mass_radius_thickness=0.025, cg_offset=0.02,
+                        tension_center_offset=0.01, section_angle=0.05)
+
+
+def _blade(elements=2):
+    return uniform_mesh(0.65, elements, mass_per_length=0.8, flap_stiffness=300.0,
+                        lag_stiffness=3000.0, torsion_stiffness=200.0, axial_stiffness=1e7,
+                        mass_radius_chordwise=0.02, mass_radius_thickness=0.004, cg_offset=0.005,
+                        tension_center_offset=-0.003, section_angle=0.3)
+
+
+def _with_bodies(mesh: BeamMesh, nodes) -> BeamMesh:
+    body = RigidBody(mass=0.3, cg_offset=np.array([0.01, 0.02, -0.01]),
+                     inertia=np.array([[2e-3, 1e-4, 0.0], [1e-4, 1e-3, 0.0], [0.0, 0.0, 2.5e-3]]))
+    return dataclasses.replace(mesh, bodies=tuple((node, body) for node in nodes))
+
+
+def _structure(**changes) -> CoupledStructure:
+    n_w = 9 * 2
+    rng = np.random.default_rng(3)
+    root = rng.normal(size=(n_w, n_w))
+    base = dict(wing_mesh=_wing(), pylon=PYLON, blade_mesh=_blade(), hub=HUB, sweep=0.1,
+                wing_pylon_angle=-0.05, hub_ahead_of_tip=0.27, gimbal_stiffness=400.0,
+                gimbal_damping=2.0, delta3=0.26, drive_inertia=0.05, hub_radius=0.074,
+                precone=0.03, freewheeling=True, rotor_speed=110.0,
+                wing_damping=0.5 * root @ root.T)
+    base.update(changes)
+    return CoupledStructure(**base)
+
+
+EXCITATION = SwashplateExcitation("cyclic_cos", amplitude_rad=0.05, frequency_hz=5.0, start_s=0.0,
+                                  cycles=3.0)
+CONTROLS = Controls(collective=0.2, cyclic_cos=0.03, cyclic_sin=-0.02, excitation=EXCITATION)
+
+
+def _baseline_reduced():
+    config = load_configuration(builtin_model_path("mtr_baseline"))
+    config = replaced(config, "wing.elements", 2)
+    config = replaced(config, "blade.node_station_m", [])
+    config = replaced(config, "blade.elements", 2)
+    config = replaced(config, "wing.sweep_deg", 8.0)
+    config = replaced(config, "pylon.wing_pylon_angle_deg", -4.0)
+    config = replaced(config, "rotor.precone_deg", 2.5)
+    config = replaced(config, "gimbal.delta3_deg", 15.0)
+    config = replaced(config, "gimbal.stiffness_n_m_per_rad", 50.0)
+    return coupled_model(config)[0].structure
+
+
+def _state(structure: CoupledStructure, seed: int, tilt: float = 0.01):
+    """Random state: q ~ 1e-2, rates ~ 1, accelerations ~ 1, azimuth rate 110 rad/s, gimbal tilt
+    of magnitude ``tilt`` (rad)."""
+    layout = structure.layout
+    n = layout.n_dofs
+    rng = np.random.default_rng(seed)
+    q, q_dot, q_ddot = rng.normal(size=n) * 1e-2, rng.normal(size=n), rng.normal(size=n)
+    if layout.gimbal[0] >= 0:
+        direction = rng.normal(size=2)
+        q[list(layout.gimbal)] = tilt * direction / np.linalg.norm(direction)
+    if layout.azimuth >= 0:
+        q[layout.azimuth], q_dot[layout.azimuth] = rng.uniform(0, 2 * math.pi), 110.0
+    return q, q_dot, q_ddot
+
+
+def _cases():
+    """(structure, controls, tilt) of a batch covering every branch of the kernel."""
+    return [
+        (_structure(), CONTROLS, 0.02),  # freewheeling, gimbal free, excitation on
+        (_structure(freewheeling=False), CONTROLS, 0.05),  # constant speed
+        (_structure(gimbal_locked=True), Controls(collective=0.1), 0.0),
+        (_structure(freewheeling=False, gimbal_locked=True, wing_mesh=_wing(3),
+                    blade_mesh=_blade(1), wing_damping=None, sweep=-0.07), CONTROLS, 0.0),
+        (_structure(), Controls(cyclic_sin=0.05), 4e-4),  # tilt in the series branch (< 1e-3)
+        (_structure(wing_mesh=_with_bodies(_wing(), [1, 2]), blade_mesh=_with_bodies(_blade(), [2]),
+                    hub_radius=0.0, precone=0.0), CONTROLS, 0.03),  # bodies on beam nodes
+        (_baseline_reduced(), CONTROLS, 0.02),  # MTR baseline, Caughey damping from the config
+    ]
+
+
+def _pad(vectors, width):
+    out = np.zeros((len(vectors), width))
+    for b, v in enumerate(vectors):
+        out[b, :v.size] = v
+    return out
+
+
+def _blocks(layout):
+    fixed = [i for i in (*layout.gimbal, layout.azimuth) if i >= 0]
+    yield "wing", np.arange(layout.wing.start, layout.wing.stop)
+    if fixed:
+        yield "gimbal/azimuth", np.array(fixed)
+    for k, blade in enumerate(layout.blades):
+        yield f"blade {k}", np.arange(blade.start, blade.stop)
+
+
+def _assert_parity(kernel_row, reference, layout, label):
+    assert np.all(kernel_row[layout.n_dofs:] == 0.0), f"{label}: padding not zero"
+    for name, rows in _blocks(layout):
+        scale = np.abs(reference[rows]).max()
+        error = np.abs(kernel_row[rows] - reference[rows]).max()
+        assert error <= TOLERANCE * scale, f"{label}, {name}: error {error:.3e}, scale {scale:.3e}"
+
+
+def _evaluate(cases, seeds, times):
+    structures = [c[0] for c in cases]
+    controls = [c[1] for c in cases]
+    states = [_state(s, seed, c[2]) for s, seed, c in zip(structures, seeds, cases)]
+    width = max(s.layout.n_dofs for s in structures)
+    padded = [_pad([st[i] for st in states], width) for i in range(3)]
+    out = structural_residuals(structures, controls, *padded, times)
+    references = [structural_residual(s, c, *st, t)
+                  for s, c, st, t in zip(structures, controls, states, times)]
+    return out, references, states
+
+
+def test_structural_residual_matches_the_numpy_reference_on_a_mixed_batch(taichi_runtime):
+    cases = _cases()
+    times = np.linspace(0.05, 0.5, len(cases))  # inside the excitation (3 cycles at 5 Hz)
+    out, references, _ = _evaluate(cases, range(len(cases)), times)
+    for b, ((structure, _, _), reference) in enumerate(zip(cases, references)):
+        _assert_parity(out[b], reference, structure.layout, f"case {b}")
+
+
+def test_each_term_is_present_with_its_own_size(taichi_runtime):
+    # Differences between the residual with and without one term, kernel vs reference: each term
+    # changes its block by at least 1e-6 of the block scale, so an omission would fail the parity
+    # (whose tolerance is 1e-10 of the scale) by four orders of magnitude.
+    base = _structure()
+    variants = {
+        "gimbal damper": (dataclasses.replace(base, gimbal_damping=0.0), CONTROLS),
+        "Caughey damping": (dataclasses.replace(base, wing_damping=None), CONTROLS),
+        "drive inertia": (dataclasses.replace(base, drive_inertia=0.0), CONTROLS),
+        "delta-3": (dataclasses.replace(base, delta3=0.0), CONTROLS),
+        "excitation": (base, dataclasses.replace(CONTROLS, excitation=None)),
+        "precone": (dataclasses.replace(base, precone=0.0), CONTROLS),
+    }
+    state = _state(base, 11, 0.02)
+    time = 0.21
+    n = base.layout.n_dofs
+    structures = [base] + [v[0] for v in variants.values()]
+    controls = [CONTROLS] + [v[1] for v in variants.values()]
+    out = structural_residuals(structures, controls, *(np.tile(s, (len(structures), 1)) for s in state),
+                               time)
+    reference_base = structural_residual(base, CONTROLS, *state, time)
+    for b, (name, (structure, ctrl)) in enumerate(variants.items(), start=1):
+        reference = structural_residual(structure, ctrl, *state, time)
+        change_ref = reference_base - reference
+        change = out[0, :n] - out[b, :n]
+        touched = False
+        for block, rows in _blocks(base.layout):
+            scale = np.abs(reference_base[rows]).max()
+            np.testing.assert_allclose(change[rows], change_ref[rows], rtol=0,
+                                       atol=TOLERANCE * scale, err_msg=f"{name}, {block}")
+            touched |= np.abs(change_ref[rows]).max() > 1e-6 * scale
+        assert touched, f"{name}: the term is too small to be tested"
+
+
+def test_results_do_not_depend_on_batch_size_or_order(taichi_runtime):
+    # Every case runs serially inside its own iteration of the case loop: a case's residual must
+    # be bit-identical whatever else is in the batch and where.
+    cases = _cases()[:4]
+    structures = [c[0] for c in cases]
+    controls = [c[1] for c in cases]
+    states = [_state(s, 20 + i, c[2]) for i, (s, c) in enumerate(zip(structures, cases))]
+    width = max(s.layout.n_dofs for s in structures)
+    times = np.array([0.1, 0.2, 0.3, 0.4])
+
+    def run(order):
+        wide = max(structures[i].layout.n_dofs for i in order)
+        padded = [_pad([states[i][k] for i in order], wide) for k in range(3)]
+        return structural_residuals([structures[i] for i in order], [controls[i] for i in order],
+                                    *padded, times[list(order)])
+
+    forward = run([0, 1, 2, 3])
+    backward = run([3, 2, 1, 0])
+    np.testing.assert_array_equal(forward, backward[::-1])
+    for i in range(4):
+        single = run([i])
+        n = structures[i].layout.n_dofs
+        np.testing.assert_array_equal(single[0, :n], forward[i, :n])
+    # a batch of 64 copies of case 1: each equals the single evaluation
+    batch = CoupledBatch.pack([structures[1]] * 64, [controls[1]] * 64)
+    n = structures[1].layout.n_dofs
+    many = batch.structural_residual(*(np.tile(states[1][k], (64, 1)) for k in range(3)), times[1])
+    np.testing.assert_array_equal(many, np.tile(forward[1, :n], (64, 1)))
+
+
+def test_packing_names_what_the_kernel_cannot_batch():
+    with pytest.raises(ValueError, match="blade count"):
+        CoupledBatch.pack([_structure(), _structure(blades=4)], [Controls(), Controls()])
+    with pytest.raises(ValueError, match="same number"):
+        CoupledBatch.pack([_structure()], [Controls(), Controls()])
+    batch = CoupledBatch.pack([_structure()], [Controls()])
+    with pytest.raises(ValueError, match="shape"):
+        batch.structural_residual(np.zeros((1, 3)), np.zeros((1, 3)), np.zeros((1, 3)), 0.0)
