@@ -5,7 +5,13 @@ NACA 0012 C81 lookups) the section loads are computed by ``kernels.aero.section_
 and by the numpy reference ``tiltti.aero.section_loads`` on the same arrays in the same run
 (figures: best of the repeats, and their ratio); then the freewheeling trim of B cases (airspeeds
 20..200 kt, straight and swept-tip blades alternating, rotor speed 950..1150 rpm) is timed on both
-backends. Targets of issue 5: ratio >= 3, trim of 512 cases < 10 s.
+backends; then the freewheeling trim of the elastic blade (``mtr_blade.toml``) on its steady
+deflected state for B cases (airspeeds 20..200 kt, rotor speed 950..1150 rpm, stiffness scale
+factors 1, 1.25, 1.5, 2 alternating) batched on the Taichi element kernels
+(:func:`tiltti.trim.elastic_freewheel_trim_batched`), against the numpy per-case reference
+(:func:`tiltti.trim.elastic_freewheel_trim`) timed on an evenly spread subset of the same cases
+and scaled to B, with the largest collective difference on that subset. Targets of issue 5:
+ratio >= 3, trim of 512 cases < 10 s.
 """
 
 from __future__ import annotations
@@ -20,6 +26,8 @@ import numpy as np
 def add_arguments(parser: argparse.ArgumentParser) -> None:
     parser.add_argument("--cases", type=int, default=512, help="batch size B (default 512)")
     parser.add_argument("--repeats", type=int, default=20, help="timed repeats of the loads (default 20)")
+    parser.add_argument("--reference-cases", type=int, default=8,
+                        help="cases of the elastic trim timed on the numpy per-case reference (default 8)")
 
 
 def _best_time(function, repeats: int) -> float:
@@ -32,8 +40,9 @@ def run(args) -> int:
     from tiltti.c81 import pack_airfoil, shipped_airfoil
     from tiltti.runtime import ensure_taichi
 
-    if args.cases < 1 or args.repeats < 1:
-        raise SystemExit(f"tiltti bench aero: --cases {args.cases}, --repeats {args.repeats}; allowed: >= 1 each")
+    if args.cases < 1 or args.repeats < 1 or not 1 <= args.reference_cases <= args.cases:
+        raise SystemExit(f"tiltti bench aero: --cases {args.cases}, --repeats {args.repeats}, --reference-cases "
+                         f"{args.reference_cases}; allowed: >= 1 each, reference cases <= cases")
     settings = ensure_taichi()
     description, planforms = aero.load_rotor_aero(aero.MODELS_DIR / "mtr_rotor_aero.toml")
     airfoil = shipped_airfoil(description.airfoil)
@@ -116,4 +125,43 @@ def run(args) -> int:
         print(f"  freewheeling trim of {n} cases ({backend:6s}): {timings[backend]:7.3f} s, "
               f"{converged}/{n} converged, <= {iterations} Newton iterations   (target < 10 s)")
     print(f"  trim ratio numpy / Taichi: {timings['numpy'] / timings['taichi']:.2f} x")
+    _bench_elastic_trim(n, args.reference_cases, description, airfoil, trim_speeds, rotor_speed)
     return 0
+
+
+def _bench_elastic_trim(n: int, n_reference: int, description, airfoil, airspeed, rotor_speed) -> None:
+    """Elastic freewheeling trim of ``n`` cases: batched (Taichi) vs the per-case numpy reference on
+    ``n_reference`` of them (time scaled to ``n``)."""
+    from tiltti import config, trim
+
+    blade = config.load_configuration(config.builtin_model_path("mtr_blade"))
+    variants = []
+    for factor in (1.0, 1.25, 1.5, 2.0):
+        variant = blade
+        for kind in ("flap", "lag", "torsion", "axial"):
+            variant = config.replaced(variant, f"blade.stiffness_scale.{kind}", factor)
+        variants.append(variant)
+    configs = [variants[k % len(variants)] for k in range(n)]
+    warm = slice(0, min(n, 4))  # compile / warm the kernels' cache outside the timing
+    trim.elastic_freewheel_trim_batched(configs[warm], description, airfoil, airspeed[warm],
+                                        rotor_speed=rotor_speed[warm], max_iterations=2)
+    start = time.perf_counter()
+    batched = trim.elastic_freewheel_trim_batched(configs, description, airfoil, airspeed, rotor_speed=rotor_speed)
+    time_batched = time.perf_counter() - start
+    subset = np.unique(np.linspace(0, n - 1, n_reference).round().astype(int))
+    start = time.perf_counter()
+    reference = [trim.elastic_freewheel_trim(configs[k], description, airfoil, airspeed[k:k + 1],
+                                             rotor_speed=rotor_speed[k:k + 1]) for k in subset]
+    time_reference = (time.perf_counter() - start) * n / subset.size
+    both = np.array([r.converged[0] for r in reference]) & batched.converged[subset]
+    difference = max((abs(r.collective[0] - batched.collective[k]) for r, k, ok in zip(reference, subset, both) if ok),
+                     default=float("nan"))
+    flags_agree = all(r.converged[0] == batched.converged[k] for r, k in zip(reference, subset))
+    print(f"  elastic freewheeling trim of {n} cases (6-element blade, 54 DOFs; 4 stiffness scales, 20..200 kt, "
+          f"950..1150 rpm):")
+    print(f"    batched (Taichi kernels):            {time_batched:8.3f} s, {int(batched.converged.sum())}/{n} "
+          f"converged, <= {int(batched.iterations.max())} Newton iterations   (target < 10 s)")
+    print(f"    numpy per-case reference (scaled):   {time_reference:8.3f} s  (measured on {subset.size} cases)")
+    print(f"    ratio reference / batched:           {time_reference / time_batched:8.2f} x;  on the "
+          f"{subset.size} cases: max |collective difference| {difference:.1e} rad, convergence flags "
+          f"{'agree' if flags_agree else 'DIFFER'}")

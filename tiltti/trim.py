@@ -349,7 +349,9 @@ def elastic_freewheel_trim(
     centre and air of ``description`` and the chord and pretwist of the blade's section table.
     Per case: Newton (forward-difference Jacobian) on collective and inflow for zero torque and
     the momentum balance; inside, the steady deflection under centrifugal and aerodynamic loads
-    (analytic aerodynamic tangent, :func:`tiltti.aero.element_aero_forces`), warm-started.
+    (analytic aerodynamic tangent, :func:`tiltti.aero.element_aero_forces`), warm-started: each
+    Jacobian probe from the converged deflection ``q`` at the current unknowns ``x``, the next base
+    solve from the first-order prediction ``q + (dq/dx) dx`` with ``dq/dx`` from the two probes.
     """
     from tiltti.structure import blade_mesh
 
@@ -376,6 +378,7 @@ def elastic_freewheel_trim(
         t_scale = q_scale / description.radius
         x = np.array([np.arctan2(speed, 0.75 * omega * rotor.radius_m), 0.0])
         q_state = None
+        q_guess = None  # start of the next inner solve: q_state moved along dq/dx (first order)
 
         def residual(unknowns, q_start):
             with np.errstate(over="ignore", invalid="ignore"):  # a diverging state is flagged below
@@ -386,7 +389,7 @@ def elastic_freewheel_trim(
 
         ok_state = False
         for iteration in range(1, max_iterations + 1):
-            r, q_next, thrust, torque, ok_state = residual(x, q_state)
+            r, q_next, thrust, torque, ok_state = residual(x, q_guess)
             iterations[k] = iteration
             if not (ok_state and np.all(np.isfinite(r))):
                 break  # no steady state here (e.g. no freewheeling state): flagged, not converged
@@ -395,16 +398,20 @@ def elastic_freewheel_trim(
                 break
             steps = np.array([1e-7, 1e-7 * omega * rotor.radius_m])
             jacobian = np.zeros((2, 2))
+            q_rate = np.zeros((2, q_state.size))
             for j in range(2):
                 probe = x.copy()
                 probe[j] += steps[j]
-                jacobian[:, j] = (residual(probe, q_state)[0] - r) / steps[j]
+                r_probe, q_probe = residual(probe, q_state)[:2]
+                jacobian[:, j] = (r_probe - r) / steps[j]
+                q_rate[j] = (q_probe - q_state) / steps[j]
             if not np.all(np.isfinite(jacobian)) or np.linalg.det(jacobian) == 0.0:
                 ok_state = False
                 break
             delta = np.clip(-np.linalg.solve(jacobian, r), [-0.1, -0.05 * omega * rotor.radius_m],
                             [0.1, 0.05 * omega * rotor.radius_m])
             x = x + delta
+            q_guess = q_state + delta @ q_rate
         out["collective"][k], out["induced"][k] = x
         out["thrust"][k], out["torque"][k] = thrust, torque
         deflection[k] = np.nan if q_state is None else q_state
@@ -723,7 +730,8 @@ def elastic_freewheel_trim_batched(
     Every case runs the iteration of :func:`elastic_freewheel_trim` (the numpy per-case reference):
     outer Newton on collective and inflow with a forward-difference Jacobian (steps ``1e-7`` rad and
     ``1e-7 Omega R``, limits 0.1 rad and ``0.05 Omega R``), inner Newton on the blade DOFs
-    warm-started from the last converged deflection. Batched per outer iteration: the base
+    warm-started as there (probes from the converged deflection, the next base solve from its
+    first-order prediction). Batched per outer iteration: the base
     states of all unfinished cases in one inner solve, then both Jacobian probes of all of them in a
     second one (:func:`_elastic_states_batched`). A case leaves the batch when converged or when it
     fails (no steady state: not finite, singular Jacobian); the others are unaffected.
@@ -748,7 +756,10 @@ def elastic_freewheel_trim_batched(
     """
     from tiltti.c81 import PackedAirfoil, pack_airfoil
 
-    packed = airfoil if isinstance(airfoil, PackedAirfoil) else pack_airfoil(airfoil)
+    if isinstance(airfoil, PackedAirfoil):
+        raise ValueError("elastic trim: airfoil is a PackedAirfoil; allowed: the tiltti.c81.AirfoilTable (the rotor "
+                         "loads at the trim are evaluated in numpy from the table)")
+    packed = pack_airfoil(airfoil)
     airspeed = np.atleast_1d(np.asarray(airspeed, dtype=np.float64))
     n_config = len(configs) if isinstance(configs, (list, tuple)) else 1
     n_case = max(airspeed.size, n_config) if rotor_speed is None else \
@@ -772,6 +783,7 @@ def elastic_freewheel_trim_batched(
     t_scale = q_scale / description.radius
     x = np.stack([np.arctan2(airspeed, 0.75 * tip_speed), np.zeros(n_case)], -1)
     q_state = np.zeros((n_case, batch.n_dofs))
+    q_guess = np.zeros((n_case, batch.n_dofs))  # start of the next base solve (as in the reference)
     has_state = np.zeros(n_case, dtype=bool)
     ok_state = np.zeros(n_case, dtype=bool)
     active = np.ones(n_case, dtype=bool)
@@ -796,8 +808,7 @@ def elastic_freewheel_trim_batched(
         live = np.flatnonzero(active)
         if live.size == 0:
             break
-        r, q_next, thrust_live, torque_live, ok = evaluate(live, x[live], np.where(has_state[live, None],
-                                                                                  q_state[live], 0.0))
+        r, q_next, thrust_live, torque_live, ok = evaluate(live, x[live], q_guess[live])
         iterations[live] = iteration
         residuals[live], thrust[live], torque[live] = r, thrust_live, torque_live
         ok_state[live] = ok
@@ -816,7 +827,7 @@ def elastic_freewheel_trim_batched(
         probes[0, :, 0] += steps[probe_cases, 0]
         probes[1, :, 1] += steps[probe_cases, 1]
         stacked = np.concatenate([probe_cases, probe_cases])
-        r_probe, *_ = evaluate(stacked, probes.reshape(-1, 2), np.concatenate([q_state[probe_cases]] * 2))
+        r_probe, q_probe, *_ = evaluate(stacked, probes.reshape(-1, 2), np.concatenate([q_state[probe_cases]] * 2))
         r_base = residuals[probe_cases]
         jacobian = np.stack([(r_probe[j * n_probe:(j + 1) * n_probe] - r_base) / steps[probe_cases, j:j + 1]
                              for j in range(2)], -1)  # [P, residual, unknown]
@@ -827,7 +838,11 @@ def elastic_freewheel_trim_batched(
         active[probe_cases[~usable]] = False
         moving = probe_cases[usable]
         delta = -np.linalg.solve(jacobian[usable], residuals[moving][..., None])[..., 0]
-        x[moving] = x[moving] + np.clip(delta, -limits[moving], limits[moving])
+        delta = np.clip(delta, -limits[moving], limits[moving])
+        x[moving] = x[moving] + delta
+        q_rate = [(q_probe[j * n_probe:(j + 1) * n_probe][usable] - q_state[moving]) / steps[moving, j:j + 1]
+                  for j in range(2)]
+        q_guess[moving] = q_state[moving] + delta[:, :1] * q_rate[0] + delta[:, 1:] * q_rate[1]
     deflection = np.where(has_state[:, None], q_state, np.nan)
     converged = ok_state & np.all(np.abs(residuals) <= tolerance, axis=1)
     momentum_valid = (thrust >= 0.0) | (airspeed + 2.0 * x[:, 1] >= 0.0)
