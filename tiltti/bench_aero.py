@@ -17,6 +17,7 @@ ratio >= 3, trim of 512 cases < 10 s.
 from __future__ import annotations
 
 import argparse
+import os
 import time
 import timeit
 
@@ -145,23 +146,27 @@ def _bench_elastic_trim(n: int, n_reference: int, description, airfoil, airspeed
     warm = slice(0, min(n, 4))  # compile / warm the kernels' cache outside the timing
     trim.elastic_freewheel_trim_batched(configs[warm], description, airfoil, airspeed[warm],
                                         rotor_speed=rotor_speed[warm], max_iterations=2)
-    start = time.perf_counter()
+    start, cpu_start = time.perf_counter(), time.process_time()
     batched = trim.elastic_freewheel_trim_batched(configs, description, airfoil, airspeed, rotor_speed=rotor_speed)
-    time_batched = time.perf_counter() - start
+    time_batched, cpu_batched = time.perf_counter() - start, time.process_time() - cpu_start
     subset = np.unique(np.linspace(0, n - 1, n_reference).round().astype(int))
-    start = time.perf_counter()
+    start, cpu_start = time.perf_counter(), time.process_time()
     reference = [trim.elastic_freewheel_trim(configs[k], description, airfoil, airspeed[k:k + 1],
                                              rotor_speed=rotor_speed[k:k + 1]) for k in subset]
     time_reference = (time.perf_counter() - start) * n / subset.size
+    cpu_reference = (time.process_time() - cpu_start) * n / subset.size
     both = np.array([r.converged[0] for r in reference]) & batched.converged[subset]
     difference = max((abs(r.collective[0] - batched.collective[k]) for r, k, ok in zip(reference, subset, both) if ok),
                      default=float("nan"))
     flags_agree = all(r.converged[0] == batched.converged[k] for r, k in zip(reference, subset))
     print(f"  elastic freewheeling trim of {n} cases (6-element blade, 54 DOFs; 4 stiffness scales, 20..200 kt, "
           f"950..1150 rpm):")
-    print(f"    batched (Taichi kernels):            {time_batched:8.3f} s, {int(batched.converged.sum())}/{n} "
-          f"converged, <= {int(batched.iterations.max())} Newton iterations   (target < 10 s)")
-    print(f"    numpy per-case reference (scaled):   {time_reference:8.3f} s  (measured on {subset.size} cases)")
+    print(f"    batched (Taichi kernels):            {time_batched:8.3f} s wall, {cpu_batched:8.3f} s CPU, "
+          f"{int(batched.converged.sum())}/{n} converged, <= {int(batched.iterations.max())} Newton iterations   "
+          f"(target < 10 s)")
+    print(f"    numpy per-case reference (scaled):   {time_reference:8.3f} s wall, {cpu_reference:8.3f} s CPU  "
+          f"(measured on {subset.size} cases)")
     print(f"    ratio reference / batched:           {time_reference / time_batched:8.2f} x;  on the "
           f"{subset.size} cases: max |collective difference| {difference:.1e} rad, convergence flags "
           f"{'agree' if flags_agree else 'DIFFER'}")
+    print(f"    load average during the run (other processes share the cores): {os.getloadavg()[0]:.1f}")

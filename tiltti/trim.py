@@ -617,13 +617,15 @@ def _blade_resultants(airfoil, description, batch, lengths, angle, chord, root_p
 
 
 def _elastic_states_batched(batch: _ElasticBatch, packed, airfoil, description, case, omega, airspeed, collective,
-                            induced, q_start, tolerance=1e-11, max_iterations=40):
+                            induced, q_start, workspace=None, tolerance=1e-11, max_iterations=40):
     """Steady deflection of N systems (``case[N]`` indexes the batch) by Newton on
     ``R_struct(q) - Q_aero(q) = 0``, the iteration of :func:`_elastic_rotor_state` per system (same
     stopping rule), with every element force and tangent of the still-iterating systems from one
     launch of ``kernels.beam.assemble_elements`` and one of ``kernels.aero.element_aero_kernel``,
     and a batched dense solve. Returns ``(q [N, n], thrust [N], torque [N], converged [N])``;
-    a system whose tangent or step is not finite keeps its last finite ``q`` and gets NaN loads."""
+    a system whose tangent or step is not finite keeps its last finite ``q`` and gets NaN loads.
+    ``workspace``: optional preallocated ``(force [M, E, 15], tangents [M, E, 3, 15, 15])`` for the
+    structural kernel, ``M >= N`` (saves reallocating some 30 MB per launch)."""
     from tiltti.beam import FrameMotion, gather, node_dofs, rigid_body_matrices
     from tiltti.kernels.beam import assemble_elements
 
@@ -657,9 +659,10 @@ def _elastic_states_batched(batch: _ElasticBatch, packed, airfoil, description, 
             air[live], q_loaded, np.zeros_like(q_loaded), description.density, description.speed_of_sound)
         states = np.zeros((live.size, 3, n))
         states[:, 0] = q_live
+        out = None if workspace is None else (workspace[0][: live.size], workspace[1][: live.size])
         struct_force, tangents = assemble_elements(lengths[live], sections[live], frame[live], root_position[live],
                                                    states, batch.dof_map, batch.gauss_points, batch.gauss_weights,
-                                                   batch.shape_reference)
+                                                   batch.shape_reference, out=out)
         element_stiffness = tangents[:, :, 2]
         struct_force[:, loaded] -= aero_force
         element_stiffness[:, loaded] -= aero_stiffness
@@ -794,11 +797,14 @@ def elastic_freewheel_trim_batched(
     steps = np.stack([np.full(n_case, 1e-7), 1e-7 * tip_speed], -1)
     limits = np.stack([np.full(n_case, 0.1), 0.05 * tip_speed], -1)
 
+    n_element = batch.lengths.shape[1]
+    workspace = (np.empty((2 * n_case, n_element, 15)), np.empty((2 * n_case, n_element, 3, 15, 15)))
+
     def evaluate(case, unknowns, q_start):
         with np.errstate(over="ignore", invalid="ignore"):  # a diverging state is flagged, not warned about
             q, thrust_, torque_, ok = _elastic_states_batched(
                 batch, packed, airfoil, description, case, omega[case], airspeed[case], unknowns[:, 0],
-                unknowns[:, 1], q_start)
+                unknowns[:, 1], q_start, workspace)
             momentum = momentum_thrust(unknowns[:, 1], airspeed[case], 0.0, description.density,
                                        description.disk_area)
             r = np.stack([torque_ / q_scale[case], (thrust_ - momentum) / t_scale[case]], -1)
