@@ -18,7 +18,7 @@ from pathlib import Path
 import xarray as xr
 
 from tiltti import maps
-from tiltti.ensembles.archive import read_netcdf
+from tiltti.ensembles.archive import read_attributes, read_netcdf
 
 DEFAULT_GROUP = "damping"
 
@@ -106,7 +106,9 @@ def run(args: argparse.Namespace) -> int:
         print(f"tiltti map: {error}", file=sys.stderr)
         return 2
     speeds = maps.flutter_speed_table(table, args.variable)
-    title = str(dataset.attrs.get("title", args.input.name))
+    title = str(dataset.attrs.get("title") or read_attributes(args.input).get("title") or args.input.name)
+    if args.where:
+        title += f" ({', '.join(args.where)})"
     stem = args.output / args.input.stem
     print(f"{title}: flutter speeds (zero crossing of {args.variable})")
     print(maps.format_flutter_table(speeds))

@@ -351,7 +351,8 @@ def test_map_command_writes_figures_and_prints_the_table(archive_path, tmp_path,
                  "rotor.drive=freewheeling", "--mode", "beam", "-o", str(out)])
     text = capsys.readouterr().out
     assert code == 0
-    assert "flutter speeds (zero crossing of damping_ratio)" in text
+    assert ("tiltti ensemble of model 'oscillator' (rotor.drive=freewheeling): flutter speeds "
+            "(zero crossing of damping_ratio)") in text.splitlines()
     rows = [line.split() for line in text.splitlines() if line.startswith("0.0")]
     assert [row[:3] for row in rows] == [["0.0125", "beam", "125.0"], ["0.0225", "beam", "225.0"],
                                          ["0.0325", "beam", "325.0"]]
