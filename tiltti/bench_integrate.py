@@ -391,14 +391,20 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
 
 def _time_run(model, q0, steps, backend, linear_solver) -> float:
     """Wall time (s) of ``steps`` steps of the bench setting (2 Newton iterations per step)."""
+    return _time_run_with_cpu(model, q0, steps, backend, linear_solver)[0]
+
+
+def _time_run_with_cpu(model, q0, steps, backend, linear_solver) -> tuple[float, float]:
+    """Wall time and CPU time of this process (all threads), in s, of :func:`_time_run`'s run."""
     newton = Newton(fixed_iterations=2)
     save = SaveAt.dofs(model.n_dofs, [layout(6, 5, 3)["hub0"]], every=10)
+    cpu_start = time.process_time()
     start = time.perf_counter()
     integrate(
         model, GeneralizedAlpha(0.8), TimeGrid(0.0, 5.0e-4, steps), q0, 0.0, newton=newton,
         save=save, backend=backend, linear_solver=linear_solver,
     )
-    return time.perf_counter() - start
+    return time.perf_counter() - start, time.process_time() - cpu_start
 
 
 def numpy_rate(n_cases: int, steps: int) -> float:
@@ -429,27 +435,31 @@ def run(args: argparse.Namespace) -> int:
     print(f"synthetic tiltrotor-structured system: {layout(6, 5, 3)['n_dofs']} DOFs, "
           f"2 Newton iterations per step, Taichi threads = {settings.threads}")
     print("(shared machine: figures are noisy; ratios come from the same run; numpy = the faster "
-          "of default BLAS threads and one BLAS thread)")
+          "of default BLAS threads and one BLAS thread; 'per CPU-s' = structured configuration-"
+          "steps per CPU-second of this process, x threads = the rate on an idle machine)")
     warm = structured_system(1)
     q_warm = initial_state(warm)
     solvers = ["structured"] + ([] if args.no_dense else ["dense"])
     for linear_solver in solvers:  # compile (or load from the offline cache) outside the timing
         _time_run(warm, q_warm, 1, "taichi", linear_solver)
-    print(f"{'B':>5} {'structured':>11} {'dense LU':>9} {'numpy':>8} {'numpy 1thr':>10}  "
-          f"{'struct/numpy':>12} {'struct/dense':>12}   (configuration-steps / s)")
+    print(f"{'B':>5} {'structured':>11} {'per CPU-s':>9} {'dense LU':>9} {'numpy':>8} "
+          f"{'numpy 1thr':>10}  {'struct/numpy':>12} {'struct/dense':>12}   "
+          "(configuration-steps / s)")
     for n_cases in batches:
         model = structured_system(n_cases)
         q0 = initial_state(model)
         rates = {}
         for linear_solver in solvers:
-            rates[linear_solver] = n_cases * args.steps / _time_run(
-                model, q0, args.steps, "taichi", linear_solver
-            )
+            wall, cpu = _time_run_with_cpu(model, q0, args.steps, "taichi", linear_solver)
+            rates[linear_solver] = n_cases * args.steps / wall
+            if linear_solver == "structured":
+                per_cpu_second = n_cases * args.steps / cpu
         numpy_default = numpy_rate(n_cases, args.numpy_steps)
         numpy_single = _numpy_rate_one_blas_thread(n_cases, args.numpy_steps)
         baseline = max(numpy_default, numpy_single)
         dense = rates.get("dense", float("nan"))
-        print(f"{n_cases:>5} {rates['structured']:>11.0f} {dense:>9.0f} {numpy_default:>8.0f} "
-              f"{numpy_single:>10.0f}  {rates['structured'] / baseline:>12.1f} "
-              f"{rates['structured'] / dense:>12.1f}", flush=True)
+        print(f"{n_cases:>5} {rates['structured']:>11.0f} {per_cpu_second:>9.0f} {dense:>9.0f} "
+              f"{numpy_default:>8.0f} {numpy_single:>10.0f}  "
+              f"{rates['structured'] / baseline:>12.1f} {rates['structured'] / dense:>12.1f}",
+              flush=True)
     return 0
