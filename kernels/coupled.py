@@ -1,7 +1,8 @@
-"""Batched residual of the coupled wing–pylon–gimbal–rotor structure (Taichi), B cases at once.
+"""Batched residual of the coupled wing–pylon–gimbal–rotor model (Taichi), B cases at once.
 
-Numpy reference: :func:`tiltti.coupled.structural_residual` (same equations, same Gauss rule,
-same kinematic chain); ``tests/test_coupled_taichi.py`` checks parity. Step (1) of the plan in
+Numpy reference: :func:`tiltti.coupled.residual` = :func:`tiltti.coupled.structural_residual` -
+:func:`tiltti.coupled.aerodynamic_forces` (same equations, same Gauss rules, same kinematic
+chain); ``tests/test_coupled_taichi.py`` checks parity. Step (1) of the plan in
 docs/coupled_model_design.md: residual only, no tangents. Written per ``shared/design/taichi.md``:
 the case loop is the only parallel loop (outermost, ``ti.loop_config(block_dim=1)``), everything
 inside runs serially; no matrix larger than 3 x 9 lives in a ``ti.Matrix``; one launch evaluates
@@ -27,6 +28,11 @@ What one case computes (eqs. of :mod:`tiltti.multibody` and :mod:`tiltti.beam`)
   to the parent coordinates through the blade frame's partial velocities. Rigid bodies on beam
   nodes use the node triad at zero section angle.
 * Wing Caughey damping ``C q_dot`` on the wing DOFs; gimbal spring and damper.
+* Aerodynamics (``parts`` bit 1): quasi-steady strip loads at the aerodynamic points of every
+  element (:func:`tiltti.aero.element_aero_forces`): blades in the tunnel wind plus the uniform
+  induced velocity along ``-y_P``, less their own velocity (frame motion and elastic rates), their
+  load resultants through the blade frame's partial velocities; the wing (if it carries loads) in
+  the tunnel wind seen in the wing frame.
 
 Array layouts (float64 unless noted; ``N`` the padded DOF count, ``K`` blades, ``E`` the larger
 element count of wing and blade, ``G`` Gauss points, ``J`` joints)
@@ -53,6 +59,16 @@ element count of wing and blade, ``G`` Gauss points, ``J`` joints)
 ``wing_damping``    [B, Nw, Nw]      structural damping matrix of the wing DOFs (zeros: none)
 ``gauss_points``    [G], ``gauss_weights`` [G], ``shape_reference`` [G, 10, 15]
                                      (:func:`tiltti.beam.reference_shape_table`)
+``aero_points``     [B, 2, E, P, 5]  aerodynamic points of wing (0) and blade (1) elements: xi,
+                                     weight (fraction of the element length, 0 = padding), section
+                                     angle (rad), chord (m), aerodynamic centre ahead of the elastic
+                                     axis (m) (:class:`tiltti.coupled.CoupledAero`)
+``aero_shape``      [B, 2, E, P, 6, 15] physical shape functions of the rows (u, v, w, v', w', phi)
+                                     at those points
+``alpha_grid``      [6, A], ``mach_grid`` [6, M], ``counts`` [6, 2] int32, ``values`` [6, A, M]:
+                                     C81 tables of :func:`tiltti.c81.pack_airfoil`, wing airfoil in
+                                     rows 0-2 (cl, cd, cm), blade airfoil in rows 3-5
+``parts``           int32            bit 0: structural forces, bit 1: minus the aerodynamic forces
 ``out``             [B, N]           the residual (overwritten; zero past each case's ``n``)
 """
 
@@ -60,6 +76,7 @@ import math
 
 import taichi as ti
 
+from tiltti.kernels.aero import _lookup_with_slopes
 from tiltti.kernels.beam import _FIRST, _GROUP_OF_ROW, _ROWS10, _SIZE, _shape_at, skew
 
 N_DOF = 15
@@ -76,7 +93,22 @@ P_GIMBAL_STIFFNESS = 5
 P_GIMBAL_DAMPING = 6
 P_CONTROLS = 7  # collective, cyclic_cos, cyclic_sin (3)
 P_EXCITATION = 10  # control index (-1: none), amplitude, frequency, start, cycles (5)
-N_PARAMS = 15
+P_HAS_AERO = 15  # 1: the case has aerodynamics
+P_WING_LOADS = 16  # 1: the wing carries aerodynamic loads
+P_WIND = 17  # tunnel wind velocity, tunnel components (3)
+P_WING_AIR = 20  # the same in the wing frame (3)
+P_INDUCED = 23  # uniform induced velocity against the shaft, m/s
+P_DENSITY = 24
+P_SPEED_OF_SOUND = 25
+N_PARAMS = 26
+
+# aero_points columns
+A_XI = 0
+A_WEIGHT = 1  # fraction of the element length (0: padding)
+A_SECTION_ANGLE = 2
+A_CHORD = 3
+A_AC_OFFSET = 4
+N_AERO_POINT = 5
 
 # joint-table columns
 J_KIND = 0  # -1 unused row, 0 fixed, 1 rotation, 2 translation, 3 tilt
@@ -97,6 +129,7 @@ COORD_NONE, COORD_LINEAR, COORD_PITCH = 0, 1, 2
 BASE_PREVIOUS, BASE_PYLON, BASE_SPIN = 0, 1, 2
 ACTION_NONE, ACTION_PYLON, ACTION_HUB, ACTION_DRIVE, ACTION_BLADE = 0, 1, 2, 3, 4
 NODE_BODY_COLUMNS = 24
+PART_STRUCTURE, PART_AERO = 1, 2
 
 vec3 = ti.types.vector(3, ti.f64)
 vec6 = ti.types.vector(6, ti.f64)
@@ -287,6 +320,91 @@ def beam_forces(b, beam, start, n_elements, omega, alpha, origin_accel, states: 
                 local = ti.cast(node_bodies[b, i, 2 + k], ti.i32)
                 if local >= 0:
                     out[b, start + local] += f6[k]
+    return resultant, moment
+
+
+@ti.func
+def beam_aero_forces(b, beam, start, n_elements, omega, origin_velocity, air, states: ti.template(),
+                     lengths: ti.template(), dof_map: ti.template(), aero_points: ti.template(),
+                     aero_shape: ti.template(), params: ti.template(), alpha_grid: ti.template(),
+                     mach_grid: ti.template(), counts: ti.template(), values: ti.template(),
+                     out: ti.template()):
+    """Subtract one beam's quasi-steady aerodynamic generalized forces from ``out[b]``; return the
+    load resultant ``F`` and moment ``M_O`` about the frame origin (frame components).
+
+    Numpy reference: :func:`tiltti.aero.element_aero_forces` with ``tangents=False`` and
+    :func:`tiltti.aero.element_aero_resultant`: elastic-axis point ``r = (x_e + xi L, 0, 0) +
+    (u, v, w)``, velocity ``V_O + omega x r + (u, v, w)_dot``, relative wind at the three-quarter
+    chord, C81 table ``3 beam + k`` of the packed tables, generalized force
+    ``S^T [f_y a + f_z b, m_x (b . Da)]``.
+    """
+    rho = params[b, P_DENSITY]
+    sound = params[b, P_SPEED_OF_SOUND]
+    to_deg = 180.0 / math.pi
+    resultant = vec3(0.0)
+    moment = vec3(0.0)
+    x_start = 0.0
+    for e in range(n_elements):
+        length = lengths[b, beam, e]
+        element = vec15(0.0)
+        for p in range(aero_points.shape[3]):
+            fraction = aero_points[b, beam, e, p, A_WEIGHT]
+            if fraction != 0.0:
+                z = vec6(0.0)
+                z_dot = vec6(0.0)
+                for a in range(N_DOF):
+                    local = dof_map[beam, e, a]
+                    if local >= 0:
+                        qa = states[b, 0, start + local]
+                        qa_dot = states[b, 1, start + local]
+                        for k in ti.static(range(6)):
+                            z[k] += aero_shape[b, beam, e, p, k, a] * qa
+                            z_dot[k] += aero_shape[b, beam, e, p, k, a] * qa_dot
+                position = vec3(x_start + aero_points[b, beam, e, p, A_XI] * length + z[0], z[1], z[2])
+                velocity = origin_velocity + omega.cross(position) + vec3(z_dot[0], z_dot[1], z_dot[2])
+                g1, g2 = z[3], z[4]
+                angle = aero_points[b, beam, e, p, A_SECTION_ANGLE] + z[5]
+                cs, sn = ti.cos(angle), ti.sin(angle)
+                av = vec3(-(g1 * cs + g2 * sn), cs, sn)
+                bv = vec3(g1 * sn - g2 * cs, -sn, cs)
+                a_dot = vec3(-cs * z_dot[3] - sn * z_dot[4], 0.0, 0.0) + z_dot[5] * bv
+                normal = av.cross(bv)
+                omega_x = bv.dot(a_dot) + omega.dot(normal)
+                chord = aero_points[b, beam, e, p, A_CHORD]
+                y_ac = aero_points[b, beam, e, p, A_AC_OFFSET]
+                relative = air - velocity
+                wy = av.dot(relative)
+                wz = bv.dot(relative) + (0.5 * chord - y_ac) * omega_x
+                speed = ti.sqrt(wy * wy + wz * wz)
+                alpha_deg = ti.atan2(wz, -wy) * to_deg + 180.0
+                alpha_deg = alpha_deg - 360.0 * ti.floor(alpha_deg / 360.0) - 180.0
+                mach = speed / sound
+                cl, _cla, _clm = _lookup_with_slopes(alpha_grid, mach_grid, counts, values, 3 * beam,
+                                                     alpha_deg, mach)
+                cd, _cda, _cdm = _lookup_with_slopes(alpha_grid, mach_grid, counts, values,
+                                                     3 * beam + 1, alpha_deg, mach)
+                cm, _cma, _cmm = _lookup_with_slopes(alpha_grid, mach_grid, counts, values,
+                                                     3 * beam + 2, alpha_deg, mach)
+                k_dyn = 0.5 * rho * chord
+                fy = k_dyn * speed * (cl * wz + cd * wy)
+                fz = k_dyn * speed * (-cl * wy + cd * wz)
+                mx = k_dyn * chord * speed * speed * cm + y_ac * fz
+                f_frame = fy * av + fz * bv
+                gen = vec6(f_frame[0], f_frame[1], f_frame[2], mx * (-cs * bv[0]),
+                           mx * (-sn * bv[0]), mx * bv.dot(bv))
+                weight = fraction * length
+                for k in ti.static(range(6)):
+                    group = ti.static(_GROUP_OF_ROW[k])
+                    for j in ti.static(range(_SIZE[group])):
+                        a = ti.static(_FIRST[group] + j)
+                        element[a] += weight * aero_shape[b, beam, e, p, k, a] * gen[k]
+                resultant += weight * f_frame
+                moment += weight * (position.cross(f_frame) + mx * normal)
+        for a in range(N_DOF):
+            local = dof_map[beam, e, a]
+            if local >= 0:
+                out[b, start + local] -= element[a]
+        x_start += length
     return resultant, moment
 
 
@@ -543,9 +661,18 @@ def coupled_residual_kernel(
     gauss_points: ti.types.ndarray(dtype=ti.f64, ndim=1),
     gauss_weights: ti.types.ndarray(dtype=ti.f64, ndim=1),
     shape_reference: ti.types.ndarray(dtype=ti.f64, ndim=3),
+    aero_points: ti.types.ndarray(dtype=ti.f64, ndim=5),
+    aero_shape: ti.types.ndarray(dtype=ti.f64, ndim=6),
+    alpha_grid: ti.types.ndarray(dtype=ti.f64, ndim=2),
+    mach_grid: ti.types.ndarray(dtype=ti.f64, ndim=2),
+    counts: ti.types.ndarray(dtype=ti.i32, ndim=2),
+    values: ti.types.ndarray(dtype=ti.f64, ndim=3),
+    parts: ti.i32,
     out: ti.types.ndarray(dtype=ti.f64, ndim=2),
 ):
-    """Structural residual of every case (layouts: module docstring)."""
+    """``out = [structural forces] - [aerodynamic forces]`` of every case; ``parts`` selects the
+    brackets (bit 0: structure, bit 1: aerodynamics; :data:`PART_STRUCTURE`, :data:`PART_AERO`).
+    Layouts: module docstring."""
     ti.loop_config(block_dim=1)
     for b in range(states.shape[0]):
         n_blades = layout.shape[1] - N_PARENT - 3
@@ -570,6 +697,7 @@ def coupled_residual_kernel(
         rot_py, om_py, al_py, vel_py, acc_py, W_py, V_py = rot, om, al, vel, acc, W, V
         rot_sp, om_sp, al_sp, vel_sp, acc_sp, W_sp, V_sp = rot, om, al, vel, acc, W, V
         parent_force = vec9(0.0)
+        with_structure = (parts & PART_STRUCTURE) != 0
         # step 0: the wing at rest; steps 1..J: the joints, a blade after its last joint
         for step in range(joints.shape[1] + 1):
             beam = -1
@@ -595,29 +723,46 @@ def coupled_residual_kernel(
                         rot_py, om_py, al_py, vel_py, acc_py, W_py, V_py = rot, om, al, vel, acc, W, V
                     elif action == ACTION_HUB:
                         rot_sp, om_sp, al_sp, vel_sp, acc_sp, W_sp, V_sp = rot, om, al, vel, acc, W, V
-                    if action >= ACTION_PYLON and action <= ACTION_DRIVE:
+                    if action >= ACTION_PYLON and action <= ACTION_DRIVE and with_structure:
                         parent_force += rigid_body_force(bodies, b, action - 1, om, al, acc, W, V)
                     elif action == ACTION_BLADE:
                         beam = 1
                         start = layout[b, N_PARENT + ti.cast(joints[b, j, J_BLADE], ti.i32)]
                         n_elements = layout[b, N_PARENT + n_blades + 2]
             if beam >= 0:
-                resultant, moment = beam_forces(b, beam, start, n_elements, om, al, acc, states,
-                                                lengths, sections, dof_map, node_bodies,
-                                                gauss_points, gauss_weights, shape_reference, out)
-                if beam == 1:
-                    parent_force += V.transpose() @ resultant + W.transpose() @ moment
+                if with_structure:
+                    resultant, moment = beam_forces(b, beam, start, n_elements, om, al, acc,
+                                                    states, lengths, sections, dof_map,
+                                                    node_bodies, gauss_points, gauss_weights,
+                                                    shape_reference, out)
+                    if beam == 1:
+                        parent_force += V.transpose() @ resultant + W.transpose() @ moment
+                with_loads = (parts & PART_AERO) != 0 and params[b, P_HAS_AERO] > 0.5
+                if beam == 0:
+                    with_loads = with_loads and params[b, P_WING_LOADS] > 0.5
+                if with_loads:
+                    air = vec3(params[b, P_WING_AIR], params[b, P_WING_AIR + 1],
+                               params[b, P_WING_AIR + 2])
+                    if beam == 1:
+                        wind = vec3(params[b, P_WIND], params[b, P_WIND + 1], params[b, P_WIND + 2])
+                        shaft = vec3(rot_py[0, 1], rot_py[1, 1], rot_py[2, 1])
+                        air = rot.transpose() @ (wind - params[b, P_INDUCED] * shaft)
+                    f_aero, m_aero = beam_aero_forces(
+                        b, beam, start, n_elements, om, vel, air, states, lengths, dof_map,
+                        aero_points, aero_shape, params, alpha_grid, mach_grid, counts, values, out)
+                    if beam == 1:
+                        parent_force -= V.transpose() @ f_aero + W.transpose() @ m_aero
         # gimbal spring and damper, parent generalized forces
         for p in ti.static(range(N_PARENT)):
             index = layout[b, p]
             if index >= 0:
                 extra = 0.0
-                if ti.static(p == 6 or p == 7):
+                if ti.static(p == 6 or p == 7) and with_structure:
                     extra = (params[b, P_GIMBAL_STIFFNESS] * qp[p]
                              + params[b, P_GIMBAL_DAMPING] * qp_dot[p])
                 out[b, index] += parent_force[p] + extra
         # wing structural damping
-        for i in range(n_wing):
+        for i in range(n_wing if with_structure else 0):
             acc_d = 0.0
             for k in range(n_wing):
                 acc_d += wing_damping[b, i, k] * states[b, 1, k]

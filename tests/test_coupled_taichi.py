@@ -18,8 +18,16 @@ import pytest
 
 from tiltti.beam import BeamMesh, RigidBody, uniform_mesh
 from tiltti.config import builtin_model_path, load_configuration, replaced
-from tiltti.coupled import Controls, CoupledStructure, SwashplateExcitation, structural_residual
-from tiltti.coupled_taichi import CoupledBatch, structural_residuals
+from tiltti.coupled import (
+    Controls,
+    CoupledModel,
+    CoupledStructure,
+    SwashplateExcitation,
+    aerodynamic_forces,
+    residual,
+    structural_residual,
+)
+from tiltti.coupled_taichi import CoupledBatch, residuals, structural_residuals
 from tiltti.multibody import RigidInertia
 from tiltti.tiltrotor import coupled_model
 
@@ -68,7 +76,13 @@ EXCITATION = SwashplateExcitation("cyclic_cos", amplitude_rad=0.05, frequency_hz
 CONTROLS = Controls(collective=0.2, cyclic_cos=0.03, cyclic_sin=-0.02, excitation=EXCITATION)
 
 
-def _baseline_reduced():
+def _baseline_reduced(**changes):
+    """The MTR baseline on 2 wing and 2 blade elements (``tests/test_tiltrotor.py``) with sweep,
+    wing–pylon angle, precone, delta-3 and a gimbal spring; ``changes`` are further config fields."""
+    return _baseline_model(**changes).structure
+
+
+def _baseline_model(induced_velocity=2.5, **changes) -> CoupledModel:
     config = load_configuration(builtin_model_path("mtr_baseline"))
     config = replaced(config, "wing.elements", 2)
     config = replaced(config, "blade.node_station_m", [])
@@ -78,7 +92,11 @@ def _baseline_reduced():
     config = replaced(config, "rotor.precone_deg", 2.5)
     config = replaced(config, "gimbal.delta3_deg", 15.0)
     config = replaced(config, "gimbal.stiffness_n_m_per_rad", 50.0)
-    return coupled_model(config)[0].structure
+    for name, value in changes.items():
+        config = replaced(config, name.replace("__", "."), value)
+    model = coupled_model(config)[0]
+    return dataclasses.replace(model, aero=dataclasses.replace(model.aero,
+                                                               induced_velocity=induced_velocity))
 
 
 def _state(structure: CoupledStructure, seed: int, tilt: float = 0.01):
@@ -227,3 +245,56 @@ def test_packing_names_what_the_kernel_cannot_batch():
     batch = CoupledBatch.pack([_structure()], [Controls()])
     with pytest.raises(ValueError, match="shape"):
         batch.structural_residual(np.zeros((1, 3)), np.zeros((1, 3)), np.zeros((1, 3)), 0.0)
+
+
+def _aero_cases():
+    """(model, controls, tilt): aerodynamics on in several conditions (100 kt unless named)."""
+    collective = Controls(collective=0.65, cyclic_cos=0.02, excitation=EXCITATION)
+    return [
+        (_baseline_model(flight__airspeed_kt=100.0), collective, 0.02),
+        (_baseline_model(flight__airspeed_kt=150.0, rotor__drive="constant_speed"), collective, 0.03),
+        (_baseline_model(flight__airspeed_kt=50.0, gimbal__locked=True, induced_velocity=4.0),
+         Controls(collective=0.5), 0.0),
+        (_baseline_model(flight__airspeed_kt=100.0, aerodynamics__wing_loads="off",
+                         aerodynamics__planform="swept-tip"), collective, 5e-4),
+        (CoupledModel(_structure()), CONTROLS, 0.02),  # no aerodynamics in the same batch
+    ]
+
+
+def test_aerodynamic_forces_match_the_numpy_reference(taichi_runtime):
+    # Aerodynamic forces alone (blade and wing elements, blade resultants through the partial
+    # velocities): each block at 1e-10 of its own largest entry (same reasoning as the module
+    # docstring; the loads are O(10-300) N here).
+    cases = _aero_cases()
+    times = np.linspace(0.05, 0.45, len(cases))
+    states = [_state(m.structure, 40 + i, tilt) for i, (m, _, tilt) in enumerate(cases)]
+    width = max(m.layout.n_dofs for m, _, _ in cases)
+    batch = CoupledBatch.pack([m for m, _, _ in cases], [c for _, c, _ in cases])
+    out = batch.aerodynamic_forces(_pad([st[0] for st in states], width),
+                                   _pad([st[1] for st in states], width), times)
+    for b, ((model, controls, _), state, t) in enumerate(zip(cases, states, times)):
+        layout = model.layout
+        if model.aero is None:
+            assert np.all(out[b] == 0.0)
+            continue
+        reference = aerodynamic_forces(model.structure, model.aero, controls, state[0], state[1], t)
+        # wing DOFs other than the tip node's (which carry the rotor loads)
+        wing_rows = np.setdiff1d(np.arange(layout.wing.start, layout.wing.stop), layout.parent[:6])
+        if not model.aero.wing_loads:
+            assert np.all(reference[wing_rows] == 0.0) and np.all(out[b, wing_rows] == 0.0)
+        assert np.abs(reference).max() > 10.0  # a loaded rotor, not a trivial comparison
+        for name, rows in _blocks(layout):
+            scale = max(np.abs(reference[rows]).max(), 1e-300)
+            error = np.abs(out[b, rows] - reference[rows]).max()
+            assert error <= TOLERANCE * scale, f"case {b}, {name}: error {error:.3e}, scale {scale:.3e}"
+
+
+def test_residual_with_aerodynamics_matches_the_numpy_reference(taichi_runtime):
+    cases = _aero_cases()
+    times = np.linspace(0.1, 0.4, len(cases))
+    states = [_state(m.structure, 60 + i, tilt) for i, (m, _, tilt) in enumerate(cases)]
+    width = max(m.layout.n_dofs for m, _, _ in cases)
+    out = residuals([m for m, _, _ in cases], [c for _, c, _ in cases],
+                    *(_pad([st[k] for st in states], width) for k in range(3)), times)
+    for b, ((model, controls, _), state, t) in enumerate(zip(cases, states, times)):
+        _assert_parity(out[b], residual(model, controls, *state, t), model.layout, f"case {b}")

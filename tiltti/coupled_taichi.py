@@ -1,13 +1,16 @@
-"""The coupled structural residual on the Taichi kernel :mod:`tiltti.kernels.coupled`, batched.
+"""The coupled-model residual on the Taichi kernel :mod:`tiltti.kernels.coupled`, batched.
 
 :class:`CoupledBatch` packs B coupled models (each with its controls, optionally a
-:class:`tiltti.coupled.SwashplateExcitation`) into the kernel's arrays once; :meth:`CoupledBatch.
-structural_residual` then evaluates ``R(q, q_dot, q_ddot, t)`` of every case in one launch. The
-numpy reference is :func:`tiltti.coupled.structural_residual`; the kinematic chain is packed from
+:class:`tiltti.coupled.SwashplateExcitation`) into the kernel's arrays once;
+:meth:`CoupledBatch.residual` then evaluates ``R(q, q_dot, q_ddot, t)`` of every case in one
+launch (:meth:`~CoupledBatch.structural_residual` and :meth:`~CoupledBatch.aerodynamic_forces`
+its two parts). The numpy references are :func:`tiltti.coupled.residual`,
+:func:`tiltti.coupled.structural_residual` and :func:`tiltti.coupled.aerodynamic_forces`; the
+kinematic chain is packed from
 the reference's own :func:`tiltti.coupled.hub_chain` and :func:`tiltti.coupled.blade_joints`
 joint lists, so both evaluate the same chain. Cases may differ in every parameter, mesh
-(element counts too), gimbal locking and drive mode; they share the number of blades and the
-Gauss rule. Aerodynamics are not part of this kernel yet.
+(element counts too), gimbal locking, drive mode and flight condition; they share the number of
+blades, the structural Gauss rule and the two airfoil tables.
 """
 
 from __future__ import annotations
@@ -18,13 +21,16 @@ from typing import Sequence
 import numpy as np
 
 from tiltti.beam import (
-    NODE_DOF_TO_KINEMATIC,
-    BeamMesh,
     N_ELEMENT_DOFS,
+    N_SECTION_COORDS,
+    NODE_DOF_TO_KINEMATIC,
     SECTION_FIELDS,
+    BeamMesh,
     node_dofs,
     reference_shape_table,
+    shape_length_scaling,
 )
+from tiltti.c81 import pack_airfoil
 from tiltti.coupled import (
     CONTROL_NAMES,
     Controls,
@@ -33,6 +39,7 @@ from tiltti.coupled import (
     PitchCoordinate,
     blade_joints,
     hub_chain,
+    rotation_z,
 )
 from tiltti.multibody import Joint, LinearCoordinate, RigidInertia
 
@@ -128,6 +135,61 @@ def _params(structure: CoupledStructure, controls: Controls, pitch: PitchCoordin
     return out
 
 
+def _aero_params(out: np.ndarray, structure: CoupledStructure, aero) -> None:
+    from tiltti.kernels import coupled as kc
+
+    if aero is None:
+        return
+    wind = np.array([0.0, -aero.airspeed, 0.0])
+    out[kc.P_HAS_AERO] = 1.0
+    out[kc.P_WING_LOADS] = 1.0 if aero.wing_loads else 0.0
+    out[kc.P_WIND:kc.P_WIND + 3] = wind
+    out[kc.P_WING_AIR:kc.P_WING_AIR + 3] = rotation_z(structure.sweep).T @ wind
+    out[kc.P_INDUCED] = aero.induced_velocity
+    out[kc.P_DENSITY] = aero.density
+    out[kc.P_SPEED_OF_SOUND] = aero.speed_of_sound
+
+
+def _aero_point_rows(mesh: BeamMesh, points, section_angle, chord, ac_offset):
+    """``(points [E, P, 5], shape [E, P, 6, 15])``: aerodynamic points of a beam and the physical
+    shape functions of the kinematic rows there (as :func:`tiltti.aero.element_aero_forces`)."""
+    xi = np.asarray(points.xi, dtype=float)
+    table = reference_shape_table(xi.reshape(-1)).reshape(xi.shape + (N_SECTION_COORDS, N_ELEMENT_DOFS))
+    shape = (table * shape_length_scaling(mesh.element_lengths)[:, None, :, :])[..., :6, :]
+    rows = np.stack(np.broadcast_arrays(xi, points.weights, section_angle, chord, ac_offset), -1)
+    return rows, shape
+
+
+def _packed_airfoils(models) -> tuple[np.ndarray, ...]:
+    """The blade and wing C81 tables as six coefficient rows (``3 beam + k``), padded; every model
+    of the batch must use the same two airfoils."""
+    aeros = [m.aero for m in models if isinstance(m, CoupledModel) and m.aero is not None]
+    if not aeros:
+        return np.zeros((6, 1)), np.zeros((6, 1)), np.ones((6, 2), dtype=np.int32), np.zeros((6, 1, 1))
+    packed = [pack_airfoil(aeros[0].wing_airfoil), pack_airfoil(aeros[0].blade_airfoil)]
+    for i, aero in enumerate(aeros[1:], start=1):
+        for which, table in ((0, aero.wing_airfoil), (1, aero.blade_airfoil)):
+            other = pack_airfoil(table)
+            if not all(np.array_equal(getattr(other, f), getattr(packed[which], f))
+                       for f in ("alpha_deg", "mach", "counts", "values")):
+                raise ValueError(f"CoupledBatch.pack: the {('wing', 'blade')[which]} airfoil of "
+                                 f"model {i} differs from the first model's; a batch shares them")
+    n_alpha = max(p.alpha_deg.shape[1] for p in packed)
+    n_mach = max(p.mach.shape[1] for p in packed)
+    alpha = np.zeros((6, n_alpha))
+    mach = np.zeros((6, n_mach))
+    counts = np.zeros((6, 2), dtype=np.int32)
+    values = np.zeros((6, n_alpha, n_mach))
+    for beam, p in enumerate(packed):
+        rows = slice(3 * beam, 3 * beam + 3)
+        na, nm = p.alpha_deg.shape[1], p.mach.shape[1]
+        alpha[rows, :na], alpha[rows, na:] = p.alpha_deg, p.alpha_deg[:, -1:]
+        mach[rows, :nm], mach[rows, nm:] = p.mach, p.mach[:, -1:]
+        values[rows, :na, :nm] = p.values
+        counts[rows] = p.counts
+    return alpha, mach, counts, values
+
+
 def _rigid_row(body: RigidInertia) -> np.ndarray:
     return np.concatenate([[body.mass], body.cg, np.asarray(body.inertia, dtype=float).reshape(-1)])
 
@@ -190,6 +252,7 @@ class CoupledBatch:
         sections = np.zeros((n_cases, 2, n_elements, n_gauss, len(SECTION_FIELDS)))
         wing_damping = np.zeros((n_cases, n_wing, n_wing))
         node_rows = []
+        aero_rows = []
         for b, (s, lay, ctrl) in enumerate(zip(structures, layouts, controls)):
             layout[b, :kc.N_PARENT] = lay.parent
             layout[b, kc.N_PARENT:kc.N_PARENT + n_blades] = [sl.start for sl in lay.blades]
@@ -207,6 +270,22 @@ class CoupledBatch:
             if s.wing_damping is not None:
                 wing_damping[b, :s.wing_mesh.n_dofs, :s.wing_mesh.n_dofs] = s.wing_damping
             node_rows.append(_node_body_rows(s.wing_mesh, 0) + _node_body_rows(s.blade_mesh, 1))
+            aero = models[b].aero if isinstance(models[b], CoupledModel) else None
+            _aero_params(params[b], s, aero)
+            if aero is not None:
+                aero_rows.append((b, _aero_point_rows(s.wing_mesh, aero.wing_points, aero.wing_section_angle,
+                                                      aero.wing_chord, aero.wing_ac_offset),
+                                  _aero_point_rows(s.blade_mesh, aero.blade_points,
+                                                   aero.blade_section_angle, aero.blade_chord,
+                                                   aero.blade_ac_offset)))
+        n_points = max([1] + [max(w[0].shape[1], bl[0].shape[1]) for _, w, bl in aero_rows])
+        aero_points = np.zeros((n_cases, 2, n_elements, n_points, kc.N_AERO_POINT))
+        aero_shape = np.zeros((n_cases, 2, n_elements, n_points, 6, N_ELEMENT_DOFS))
+        for b, *beams in aero_rows:
+            for beam, (rows, shape) in enumerate(beams):
+                aero_points[b, beam, :rows.shape[0], :rows.shape[1]] = rows
+                aero_shape[b, beam, :shape.shape[0], :shape.shape[1]] = shape
+        alpha_grid, mach_grid, counts, values = _packed_airfoils(models)
         n_node_bodies = max(1, max(len(r) for r in node_rows))
         node_bodies = np.zeros((n_cases, n_node_bodies, kc.NODE_BODY_COLUMNS))
         node_bodies[:, :, 0] = -1.0
@@ -226,6 +305,8 @@ class CoupledBatch:
             gauss_points=np.ascontiguousarray(rule.points),
             gauss_weights=np.ascontiguousarray(rule.weights),
             shape_reference=np.ascontiguousarray(reference_shape_table(rule.points)),
+            aero_points=aero_points, aero_shape=aero_shape, alpha_grid=alpha_grid,
+            mach_grid=mach_grid, counts=counts, values=values,
         )
         return cls(n_dofs=n_dofs, arrays={k: np.ascontiguousarray(v) for k, v in arrays.items()})
 
@@ -234,13 +315,28 @@ class CoupledBatch:
         return int(self.n_dofs.size)
 
     def structural_residual(self, q, q_dot, q_ddot, time) -> np.ndarray:
-        """``R`` of every case, ``[B, max(n_dofs)]`` (zero past each case's count).
+        """Inertial + elastic + structural damping forces of every case, ``[B, max(n_dofs)]``
+        (:func:`tiltti.coupled.structural_residual`; zero past each case's count).
 
         ``q, q_dot, q_ddot``: ``[B, max(n_dofs)]`` (entries past a case's count are ignored);
         ``time``: scalar or ``[B]``.
         """
+        return self._evaluate(q, q_dot, q_ddot, time, structure=True, aero=False)
+
+    def residual(self, q, q_dot, q_ddot, time) -> np.ndarray:
+        """``structural_residual - aerodynamic_forces`` of every case (:func:`tiltti.coupled.residual`;
+        cases packed without aerodynamics give their structural residual)."""
+        return self._evaluate(q, q_dot, q_ddot, time, structure=True, aero=True)
+
+    def aerodynamic_forces(self, q, q_dot, time) -> np.ndarray:
+        """Generalized aerodynamic forces of every case (:func:`tiltti.coupled.aerodynamic_forces`;
+        zero for cases without aerodynamics)."""
+        q = np.asarray(q, dtype=np.float64)
+        return -self._evaluate(q, q_dot, np.zeros_like(q), time, structure=False, aero=True)
+
+    def _evaluate(self, q, q_dot, q_ddot, time, structure: bool, aero: bool) -> np.ndarray:
         from tiltti.kernels.beam import compile_without_advanced_optimization
-        from tiltti.kernels.coupled import coupled_residual_kernel
+        from tiltti.kernels.coupled import PART_AERO, PART_STRUCTURE, coupled_residual_kernel
         from tiltti.runtime import ensure_taichi
 
         ensure_taichi()
@@ -262,7 +358,11 @@ class CoupledBatch:
             coupled_residual_kernel(states, times, a["params"], a["layout"], a["joints"],
                                     a["bodies"], a["lengths"], a["sections"], a["dof_map"],
                                     a["node_bodies"], a["wing_damping"], a["gauss_points"],
-                                    a["gauss_weights"], a["shape_reference"], out)
+                                    a["gauss_weights"], a["shape_reference"], a["aero_points"],
+                                    a["aero_shape"], a["alpha_grid"], a["mach_grid"], a["counts"],
+                                    a["values"],
+                                    (PART_STRUCTURE if structure else 0) | (PART_AERO if aero else 0),
+                                    out)
         return out
 
 
@@ -270,3 +370,8 @@ def structural_residuals(models: Sequence, controls: Sequence[Controls], q, q_do
                          time) -> np.ndarray:
     """One-shot :meth:`CoupledBatch.structural_residual` of B models: ``[B, max n]``."""
     return CoupledBatch.pack(models, controls).structural_residual(q, q_dot, q_ddot, time)
+
+
+def residuals(models: Sequence, controls: Sequence[Controls], q, q_dot, q_ddot, time) -> np.ndarray:
+    """One-shot :meth:`CoupledBatch.residual` (with aerodynamics) of B models: ``[B, max n]``."""
+    return CoupledBatch.pack(models, controls).residual(q, q_dot, q_ddot, time)
