@@ -6,7 +6,8 @@ Writes ``STEM_damping.png/.pdf`` (damping ratio and decay rate against airspeed,
 ``--parameter``) and, with a numeric parameter, ``STEM_map.png/.pdf`` (filled contours over airspeed
 and the parameter, the zero-damping line drawn as the flutter boundary), and prints the flutter
 speed of each curve with its bracket. ``--where PATH=VALUE`` keeps the cases with that value of
-another spec axis (repeatable), so that each (parameter, airspeed) is one case.
+another spec axis (repeatable), so that each (parameter, airspeed) is one case;
+``--skip-unreliable`` leaves out estimates with a nonzero ``quality_flag`` (or an unconverged trim).
 """
 
 from __future__ import annotations
@@ -91,6 +92,8 @@ def add_parser(subparsers: argparse._SubParsersAction) -> argparse.ArgumentParse
                         help="keep only the cases with this coordinate value; repeatable")
     parser.add_argument("--variable", choices=maps.DAMPING_VARIABLES, default="damping_ratio",
                         help="damping whose zero crossing gives the flutter speed (default damping_ratio)")
+    parser.add_argument("--skip-unreliable", action="store_true",
+                        help="leave out damping flagged by its quality_flag or an unconverged trim")
     parser.add_argument("-o", "--output", type=Path, default=Path("."), help="output folder (default .)")
     parser.set_defaults(func=run)
     return parser
@@ -100,6 +103,9 @@ def run(args: argparse.Namespace) -> int:
     """Write the figures and print the flutter speed table; 2 on a bad request."""
     try:
         dataset = maps.select_where(read_damping(args.input, args.group), _conditions(args.where))
+        if args.skip_unreliable:
+            dataset, masked = maps.mask_unreliable(dataset)
+            print(f"left out {masked} unreliable damping value(s)")
         table = _select_modes(maps.to_stability_table(dataset, airspeed=args.airspeed,
                                                       parameter=args.parameter), args.mode)
     except (maps.MapError, OSError) as error:

@@ -222,6 +222,25 @@ def test_missing_names_are_reported_with_the_available_ones():
         maps.select_where(source, {"wing.stiffness_scale.flap": "stiff"})
 
 
+def test_unreliable_estimates_are_left_out_and_widen_the_bracket():
+    source = case_dataset()
+    # p = 0.2: zero at 103 kt in [100, 125]; flag the 125 kt point of the beam (POOR_FIT)
+    at = int(np.flatnonzero((source["wing.stiffness_scale.flap"] == 0.2).values
+                            & (source["flight.airspeed_kt"] == 125.0).values)[0])
+    flags = source["quality_flag"].values.copy()
+    flags[at, 0] = 1
+    masked, count = maps.mask_unreliable(source.assign(quality_flag=(("case", "channel"), flags)))
+    assert count == 1 and int(masked["decay_rate"].isnull().sum()) == 1
+    table = maps.to_stability_table(masked, parameter="wing.stiffness_scale.flap")
+    beam = maps.flutter_speed_table(table).sel(mode="beam", parameter=0.2)
+    assert (float(beam["bracket_low_kt"]), float(beam["bracket_high_kt"])) == (100.0, 150.0)
+    assert float(beam["flutter_speed_kt"]) == pytest.approx(103.0, rel=1e-12)  # still linear
+    eigen = eigen_dataset()
+    eigen["trim_converged"][1] = 0
+    masked, count = maps.mask_unreliable(eigen)
+    assert count == len(MODES) and masked["damping_ratio"].isel(airspeed=1).isnull().all()
+
+
 def test_flutter_speed_table_over_parameter_and_mode(table):
     speeds = maps.flutter_speed_table(table)
     assert speeds["status"].dims == (maps.PARAMETER, maps.MODE)
@@ -348,9 +367,10 @@ def test_archive_group_gives_the_flutter_speeds(archive_path):
 def test_map_command_writes_figures_and_prints_the_table(archive_path, tmp_path, capsys):
     out = tmp_path / "figures"
     code = main(["map", str(archive_path), "--parameter", "wing.damping_ratio", "--where",
-                 "rotor.drive=freewheeling", "--mode", "beam", "-o", str(out)])
+                 "rotor.drive=freewheeling", "--mode", "beam", "--skip-unreliable", "-o", str(out)])
     text = capsys.readouterr().out
     assert code == 0
+    assert "left out 0 unreliable damping value(s)" in text  # exact decays: every estimate good
     assert ("tiltti ensemble of model 'oscillator' (rotor.drive=freewheeling): flutter speeds "
             "(zero crossing of damping_ratio)") in text.splitlines()
     rows = [line.split() for line in text.splitlines() if line.startswith("0.0")]

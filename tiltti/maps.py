@@ -240,6 +240,35 @@ def _parse_like(text: str, coordinate: xr.DataArray, name: str) -> Any:
     return text
 
 
+def mask_unreliable(dataset: xr.Dataset) -> tuple[xr.Dataset, int]:
+    """Damping values set to NaN where their producer marks them unreliable.
+
+    Unreliable: a nonzero ``quality_flag`` (:func:`tiltti.damping.identify_damping`: poor fit, too
+    few cycles, no peak, ...) or ``trim_converged == 0`` (``tiltti eigen``). :func:`flutter_speed`
+    skips NaN points, so a masked point widens the bracket instead of placing a crossing.
+
+    Returns
+    -------
+    (xarray.Dataset, int)
+        The dataset with ``damping_ratio``, ``decay_rate`` and ``frequency_hz`` masked, and the
+        number of values masked (over every mode).
+    """
+    reliable = xr.DataArray(True)
+    if "quality_flag" in dataset.data_vars:
+        reliable = reliable & (dataset["quality_flag"] == 0)
+    if "trim_converged" in dataset.data_vars:
+        reliable = reliable & (dataset["trim_converged"] != 0)
+    masked = dataset.copy()
+    count = 0
+    for variable in DAMPING_VARIABLES + OPTIONAL_VARIABLES:
+        if variable in dataset.data_vars:
+            keep = reliable.broadcast_like(dataset[variable])
+            masked[variable] = dataset[variable].where(keep)
+            if variable == DAMPING_VARIABLES[0]:
+                count = int((~keep & dataset[variable].notnull()).sum())
+    return masked, count
+
+
 def select_where(dataset: xr.Dataset, conditions: Mapping[str, str]) -> xr.Dataset:
     """The entries of ``dataset`` whose coordinates equal the given values.
 
