@@ -298,3 +298,24 @@ def test_residual_with_aerodynamics_matches_the_numpy_reference(taichi_runtime):
                     *(_pad([st[k] for st in states], width) for k in range(3)), times)
     for b, ((model, controls, _), state, t) in enumerate(zip(cases, states, times)):
         _assert_parity(out[b], residual(model, controls, *state, t), model.layout, f"case {b}")
+
+
+def test_excitation_phases_match_the_numpy_reference(taichi_runtime):
+    # The swashplate excitation is evaluated inside the kernel: before its start, in the rising
+    # taper, at full amplitude, in the falling taper and after its end (start 0.1 s, 3 cycles at
+    # 5 Hz: 0.1-0.7 s, tapers 0.1 s long), on collective and on lateral cyclic.
+    times = np.array([0.05, 0.13, 0.4, 0.66, 0.8])
+    for control in ("collective", "cyclic_sin"):
+        controls = Controls(collective=0.1, excitation=SwashplateExcitation(
+            control, amplitude_rad=0.04, frequency_hz=5.0, start_s=0.1, cycles=3.0))
+        structure = _structure()
+        state = _state(structure, 7, 0.02)
+        out = structural_residuals([structure] * times.size, [controls] * times.size,
+                                   *(np.tile(v, (times.size, 1)) for v in state), times)
+        for b, t in enumerate(times):
+            _assert_parity(out[b], structural_residual(structure, controls, *state, t),
+                           structure.layout, f"{control} at t = {t}")
+        # the excitation changes the residual inside its window only, by over 1e3 times the
+        # parity tolerance (so the comparison above sees it)
+        assert np.array_equal(out[0], out[4])
+        assert np.abs(out[2] - out[0]).max() > 1e3 * TOLERANCE * np.abs(out[0]).max()
