@@ -70,6 +70,8 @@ element count of wing and blade, ``G`` Gauss points, ``J`` joints)
                                      rows 0-2 (cl, cd, cm), blade airfoil in rows 3-5
 ``parts``           int32            bit 0: structural forces, bit 1: minus the aerodynamic forces
 ``out``             [B, N]           the residual (overwritten; zero past each case's ``n``)
+``thrust``          [B]              rotor thrust: the blades' aerodynamic force along the shaft, N
+                                     (:func:`tiltti.coupled.aerodynamic_forces` ``with_thrust``)
 """
 
 import math
@@ -669,9 +671,11 @@ def coupled_residual_kernel(
     values: ti.types.ndarray(dtype=ti.f64, ndim=3),
     parts: ti.i32,
     out: ti.types.ndarray(dtype=ti.f64, ndim=2),
+    thrust: ti.types.ndarray(dtype=ti.f64, ndim=1),
 ):
     """``out = [structural forces] - [aerodynamic forces]`` of every case; ``parts`` selects the
     brackets (bit 0: structure, bit 1: aerodynamics; :data:`PART_STRUCTURE`, :data:`PART_AERO`).
+    ``thrust[b]``: the blades' aerodynamic force along the shaft (N; 0 without aerodynamics).
     Layouts: module docstring."""
     ti.loop_config(block_dim=1)
     for b in range(states.shape[0]):
@@ -697,6 +701,7 @@ def coupled_residual_kernel(
         rot_py, om_py, al_py, vel_py, acc_py, W_py, V_py = rot, om, al, vel, acc, W, V
         rot_sp, om_sp, al_sp, vel_sp, acc_sp, W_sp, V_sp = rot, om, al, vel, acc, W, V
         parent_force = vec9(0.0)
+        hub_force = vec3(0.0)  # blade aerodynamic forces, tunnel components
         with_structure = (parts & PART_STRUCTURE) != 0
         # step 0: the wing at rest; steps 1..J: the joints, a blade after its last joint
         for step in range(joints.shape[1] + 1):
@@ -752,6 +757,8 @@ def coupled_residual_kernel(
                         aero_points, aero_shape, params, alpha_grid, mach_grid, counts, values, out)
                     if beam == 1:
                         parent_force -= V.transpose() @ f_aero + W.transpose() @ m_aero
+                        hub_force += rot @ f_aero
+        thrust[b] = hub_force.dot(vec3(rot_py[0, 1], rot_py[1, 1], rot_py[2, 1]))
         # gimbal spring and damper, parent generalized forces
         for p in ti.static(range(N_PARENT)):
             index = layout[b, p]

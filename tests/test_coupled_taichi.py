@@ -270,14 +270,19 @@ def test_aerodynamic_forces_match_the_numpy_reference(taichi_runtime):
     states = [_state(m.structure, 40 + i, tilt) for i, (m, _, tilt) in enumerate(cases)]
     width = max(m.layout.n_dofs for m, _, _ in cases)
     batch = CoupledBatch.pack([m for m, _, _ in cases], [c for _, c, _ in cases])
-    out = batch.aerodynamic_forces(_pad([st[0] for st in states], width),
-                                   _pad([st[1] for st in states], width), times)
+    out, thrust = batch.aerodynamic_forces(_pad([st[0] for st in states], width),
+                                           _pad([st[1] for st in states], width), times,
+                                           with_thrust=True)
     for b, ((model, controls, _), state, t) in enumerate(zip(cases, states, times)):
         layout = model.layout
         if model.aero is None:
-            assert np.all(out[b] == 0.0)
+            assert np.all(out[b] == 0.0) and thrust[b] == 0.0
             continue
-        reference = aerodynamic_forces(model.structure, model.aero, controls, state[0], state[1], t)
+        reference, reference_thrust = aerodynamic_forces(model.structure, model.aero, controls,
+                                                         state[0], state[1], t, with_thrust=True)
+        # thrust: a sum of O(100) N loads, round-off ~1e-14 relative
+        assert abs(reference_thrust) > 10.0
+        assert thrust[b] == pytest.approx(reference_thrust, rel=TOLERANCE)
         # wing DOFs other than the tip node's (which carry the rotor loads)
         wing_rows = np.setdiff1d(np.arange(layout.wing.start, layout.wing.stop), layout.parent[:6])
         if not model.aero.wing_loads:

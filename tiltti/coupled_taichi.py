@@ -321,20 +321,23 @@ class CoupledBatch:
         ``q, q_dot, q_ddot``: ``[B, max(n_dofs)]`` (entries past a case's count are ignored);
         ``time``: scalar or ``[B]``.
         """
-        return self._evaluate(q, q_dot, q_ddot, time, structure=True, aero=False)
+        return self._evaluate(q, q_dot, q_ddot, time, structure=True, aero=False)[0]
 
     def residual(self, q, q_dot, q_ddot, time) -> np.ndarray:
         """``structural_residual - aerodynamic_forces`` of every case (:func:`tiltti.coupled.residual`;
         cases packed without aerodynamics give their structural residual)."""
-        return self._evaluate(q, q_dot, q_ddot, time, structure=True, aero=True)
+        return self._evaluate(q, q_dot, q_ddot, time, structure=True, aero=True)[0]
 
-    def aerodynamic_forces(self, q, q_dot, time) -> np.ndarray:
-        """Generalized aerodynamic forces of every case (:func:`tiltti.coupled.aerodynamic_forces`;
-        zero for cases without aerodynamics)."""
+    def aerodynamic_forces(self, q, q_dot, time, with_thrust: bool = False):
+        """Generalized aerodynamic forces of every case, ``[B, max(n_dofs)]``
+        (:func:`tiltti.coupled.aerodynamic_forces`; zero for cases without aerodynamics); with
+        ``with_thrust`` also the rotor thrust of every case ``[B]`` (N)."""
         q = np.asarray(q, dtype=np.float64)
-        return -self._evaluate(q, q_dot, np.zeros_like(q), time, structure=False, aero=True)
+        out, thrust = self._evaluate(q, q_dot, np.zeros_like(q), time, structure=False, aero=True)
+        return (-out, thrust) if with_thrust else -out
 
-    def _evaluate(self, q, q_dot, q_ddot, time, structure: bool, aero: bool) -> np.ndarray:
+    def _evaluate(self, q, q_dot, q_ddot, time, structure: bool,
+                  aero: bool) -> tuple[np.ndarray, np.ndarray]:
         from tiltti.kernels.beam import compile_without_advanced_optimization
         from tiltti.kernels.coupled import PART_AERO, PART_STRUCTURE, coupled_residual_kernel
         from tiltti.runtime import ensure_taichi
@@ -353,6 +356,7 @@ class CoupledBatch:
         times = np.ascontiguousarray(np.broadcast_to(np.asarray(time, dtype=np.float64),
                                                      (self.n_cases,)))
         out = np.empty((self.n_cases, width))
+        thrust = np.empty(self.n_cases)
         a = self.arrays
         with compile_without_advanced_optimization():
             coupled_residual_kernel(states, times, a["params"], a["layout"], a["joints"],
@@ -362,8 +366,8 @@ class CoupledBatch:
                                     a["aero_shape"], a["alpha_grid"], a["mach_grid"], a["counts"],
                                     a["values"],
                                     (PART_STRUCTURE if structure else 0) | (PART_AERO if aero else 0),
-                                    out)
-        return out
+                                    out, thrust)
+        return out, thrust
 
 
 def structural_residuals(models: Sequence, controls: Sequence[Controls], q, q_dot, q_ddot,
