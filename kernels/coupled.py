@@ -349,19 +349,25 @@ def beam_aero_forces(b, beam, start, n_elements, omega, origin_velocity, air, st
     for e in range(n_elements):
         length = lengths[b, beam, e]
         element = vec15(0.0)
+        dofs = vec15(0.0)
+        dofs_dot = vec15(0.0)
+        for a in range(N_DOF):
+            local = dof_map[beam, e, a]
+            if local >= 0:
+                dofs[a] = states[b, 0, start + local]
+                dofs_dot[a] = states[b, 1, start + local]
         for p in range(aero_points.shape[3]):
             fraction = aero_points[b, beam, e, p, A_WEIGHT]
             if fraction != 0.0:
                 z = vec6(0.0)
                 z_dot = vec6(0.0)
-                for a in range(N_DOF):
-                    local = dof_map[beam, e, a]
-                    if local >= 0:
-                        qa = states[b, 0, start + local]
-                        qa_dot = states[b, 1, start + local]
-                        for k in ti.static(range(6)):
-                            z[k] += aero_shape[b, beam, e, p, k, a] * qa
-                            z_dot[k] += aero_shape[b, beam, e, p, k, a] * qa_dot
+                for k in ti.static(range(6)):
+                    group = ti.static(_GROUP_OF_ROW[k])
+                    for j in ti.static(range(_SIZE[group])):
+                        a = ti.static(_FIRST[group] + j)
+                        shape_ka = aero_shape[b, beam, e, p, k, a]
+                        z[k] += shape_ka * dofs[a]
+                        z_dot[k] += shape_ka * dofs_dot[a]
                 position = vec3(x_start + aero_points[b, beam, e, p, A_XI] * length + z[0], z[1], z[2])
                 velocity = origin_velocity + omega.cross(position) + vec3(z_dot[0], z_dot[1], z_dot[2])
                 g1, g2 = z[3], z[4]
