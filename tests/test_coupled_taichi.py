@@ -129,6 +129,10 @@ def _cases():
     ]
 
 
+def _structure_of(model) -> CoupledStructure:
+    return model.structure if isinstance(model, CoupledModel) else model
+
+
 def _pad(vectors, width):
     out = np.zeros((len(vectors), width))
     for b, v in enumerate(vectors):
@@ -209,19 +213,18 @@ def test_each_term_is_present_with_its_own_size(taichi_runtime):
 
 def test_results_do_not_depend_on_batch_size_or_order(taichi_runtime):
     # Every case runs serially inside its own iteration of the case loop: a case's residual must
-    # be bit-identical whatever else is in the batch and where.
-    cases = _cases()[:4]
+    # be bit-identical whatever else is in the batch and where (array paddings included).
+    cases = _cases()[2:4] + _aero_cases()[:2]  # two structures without, two models with aero
     structures = [c[0] for c in cases]
     controls = [c[1] for c in cases]
-    states = [_state(s, 20 + i, c[2]) for i, (s, c) in enumerate(zip(structures, cases))]
-    width = max(s.layout.n_dofs for s in structures)
+    states = [_state(_structure_of(s), 20 + i, c[2]) for i, (s, c) in enumerate(zip(structures, cases))]
     times = np.array([0.1, 0.2, 0.3, 0.4])
 
     def run(order):
         wide = max(structures[i].layout.n_dofs for i in order)
         padded = [_pad([states[i][k] for i in order], wide) for k in range(3)]
-        return structural_residuals([structures[i] for i in order], [controls[i] for i in order],
-                                    *padded, times[list(order)])
+        return residuals([structures[i] for i in order], [controls[i] for i in order], *padded,
+                         times[list(order)])
 
     forward = run([0, 1, 2, 3])
     backward = run([3, 2, 1, 0])
@@ -230,11 +233,11 @@ def test_results_do_not_depend_on_batch_size_or_order(taichi_runtime):
         single = run([i])
         n = structures[i].layout.n_dofs
         np.testing.assert_array_equal(single[0, :n], forward[i, :n])
-    # a batch of 64 copies of case 1: each equals the single evaluation
-    batch = CoupledBatch.pack([structures[1]] * 64, [controls[1]] * 64)
-    n = structures[1].layout.n_dofs
-    many = batch.structural_residual(*(np.tile(states[1][k], (64, 1)) for k in range(3)), times[1])
-    np.testing.assert_array_equal(many, np.tile(forward[1, :n], (64, 1)))
+    # a batch of 64 copies of case 2 (with aerodynamics): each equals the single evaluation
+    batch = CoupledBatch.pack([structures[2]] * 64, [controls[2]] * 64)
+    n = structures[2].layout.n_dofs
+    many = batch.residual(*(np.tile(states[2][k], (64, 1)) for k in range(3)), times[2])
+    np.testing.assert_array_equal(many, np.tile(forward[2, :n], (64, 1)))
 
 
 def test_packing_names_what_the_kernel_cannot_batch():

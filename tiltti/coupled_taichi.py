@@ -217,8 +217,27 @@ class CoupledBatch:
 
     @classmethod
     def pack(cls, models: Sequence, controls: Sequence[Controls]) -> CoupledBatch:
-        """Pack ``models`` (:class:`tiltti.coupled.CoupledModel` or ``CoupledStructure``) and one
-        :class:`tiltti.coupled.Controls` per model (the excitation is evaluated in the kernel)."""
+        """Pack B models and their controls into the kernel's arrays.
+
+        Parameters
+        ----------
+        models:
+            :class:`tiltti.coupled.CoupledModel` (with or without aerodynamics) or
+            :class:`tiltti.coupled.CoupledStructure`, one per case; they share the blade count,
+            the Gauss rule and (with aerodynamics) the two airfoil tables; beams are cantilevers.
+        controls:
+            One :class:`tiltti.coupled.Controls` per case; its excitation, if any, is evaluated
+            inside the kernel at each call's time.
+
+        Returns
+        -------
+        CoupledBatch
+
+        Raises
+        ------
+        ValueError
+            Naming the model and what it does not share with the first one.
+        """
         from tiltti.kernels import coupled as kc
 
         structures = [_structure_of(m) for m in models]
@@ -315,23 +334,50 @@ class CoupledBatch:
         return int(self.n_dofs.size)
 
     def structural_residual(self, q, q_dot, q_ddot, time) -> np.ndarray:
-        """Inertial + elastic + structural damping forces of every case, ``[B, max(n_dofs)]``
-        (:func:`tiltti.coupled.structural_residual`; zero past each case's count).
+        """Inertial + elastic + structural damping forces of every case (vacuum residual).
 
-        ``q, q_dot, q_ddot``: ``[B, max(n_dofs)]`` (entries past a case's count are ignored);
-        ``time``: scalar or ``[B]``.
+        Parameters
+        ----------
+        q, q_dot, q_ddot:
+            ``[B, max(n_dofs)]`` states in each case's :class:`tiltti.coupled.CoupledLayout`
+            order (entries past a case's count are ignored).
+        time:
+            s, scalar or ``[B]``.
+
+        Returns
+        -------
+        ndarray ``[B, max(n_dofs)]``
+            :func:`tiltti.coupled.structural_residual` of every case, zero past its count.
         """
         return self._evaluate(q, q_dot, q_ddot, time, structure=True, aero=False)[0]
 
     def residual(self, q, q_dot, q_ddot, time) -> np.ndarray:
-        """``structural_residual - aerodynamic_forces`` of every case (:func:`tiltti.coupled.residual`;
-        cases packed without aerodynamics give their structural residual)."""
+        """``structural_residual - aerodynamic_forces`` of every case, ``[B, max(n_dofs)]``.
+
+        :func:`tiltti.coupled.residual`; arguments as :meth:`structural_residual`. Cases packed
+        without aerodynamics give their structural residual.
+        """
         return self._evaluate(q, q_dot, q_ddot, time, structure=True, aero=True)[0]
 
     def aerodynamic_forces(self, q, q_dot, time, with_thrust: bool = False):
-        """Generalized aerodynamic forces of every case, ``[B, max(n_dofs)]``
-        (:func:`tiltti.coupled.aerodynamic_forces`; zero for cases without aerodynamics); with
-        ``with_thrust`` also the rotor thrust of every case ``[B]`` (N)."""
+        """Generalized aerodynamic forces of every case (:func:`tiltti.coupled.aerodynamic_forces`).
+
+        Parameters
+        ----------
+        q, q_dot:
+            ``[B, max(n_dofs)]`` states (the forces are quasi-steady: no accelerations).
+        time:
+            s, scalar or ``[B]``.
+        with_thrust:
+            Also return the rotor thrust.
+
+        Returns
+        -------
+        forces : ndarray ``[B, max(n_dofs)]``
+            Zero for cases without aerodynamics and past each case's count.
+        thrust : ndarray ``[B]``
+            With ``with_thrust`` only: the blades' aerodynamic force along the shaft, N.
+        """
         q = np.asarray(q, dtype=np.float64)
         out, thrust = self._evaluate(q, q_dot, np.zeros_like(q), time, structure=False, aero=True)
         return (-out, thrust) if with_thrust else -out
