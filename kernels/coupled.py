@@ -34,36 +34,39 @@ What one case computes (eqs. of :mod:`tiltti.multibody` and :mod:`tiltti.beam`)
   load resultants through the blade frame's partial velocities; the wing (if it carries loads) in
   the tunnel wind seen in the wing frame.
 
-Array layouts (float64 unless noted; ``N`` the padded DOF count, ``K`` blades, ``E`` the larger
-element count of wing and blade, ``G`` Gauss points, ``J`` joints)
+Array layouts (float64 unless noted; ``B`` cases, each the state of one of ``Q`` packed models
+(model: structure, aerodynamics, controls); ``N`` the padded DOF count, ``K`` blades, ``E`` the
+larger element count of wing and blade, ``G`` Gauss points, ``J`` joints, ``P`` aerodynamic
+points per element)
 -----------------------------------------------------------------------------------------
 ``states``          [B, 3, N]        (q, q_dot, q_ddot) in the :class:`tiltti.coupled.CoupledLayout`
                                      order, zero-padded past each case's ``n``
 ``time``            [B]              s
-``params``          [B, N_PARAMS]    per-case scalars, columns ``P_*`` below
-``layout``          [B, 9 + K + 3]   int32: global index of each parent coordinate (-1: not a DOF),
+``model_of_case``   [B] int32        packed model (index into the ``[Q, ...]`` arrays) of each case
+``params``          [Q, N_PARAMS]    per-model scalars, columns ``P_*`` below
+``layout``          [Q, 9 + K + 3]   int32: global index of each parent coordinate (-1: not a DOF),
                                      first DOF of each blade, then wing DOF count, wing elements,
                                      blade elements
-``joints``          [B, J, N_JOINT]  joint table, columns ``J_*`` below
-``bodies``          [B, 3, 13]       pylon, hub, drive: mass, cg (3), inertia about the cg (9,
+``joints``          [Q, J, N_JOINT]  joint table, columns ``J_*`` below
+``bodies``          [Q, 3, 13]       pylon, hub, drive: mass, cg (3), inertia about the cg (9,
                                      row-major) in the frame that carries the body
-``lengths``         [B, 2, E]        element lengths of wing (0) and blade (1), m
-``sections``        [B, 2, E, G, 10] section fields at the Gauss points
+``lengths``         [Q, 2, E]        element lengths of wing (0) and blade (1), m
+``sections``        [Q, 2, E, G, 10] section fields at the Gauss points
                                      (:data:`tiltti.beam.SECTION_FIELDS` order)
 ``dof_map``         [2, E, 15] int32 beam-local DOF of each element DOF (-1 clamped); wing DOFs
-                                     start at 0, blade ``k``'s at ``layout[b, 9 + k]``
-``node_bodies``     [B, M, 24]       rigid bodies on beam nodes: beam (0 wing, 1 blade, -1 none),
+                                     start at 0, blade ``k``'s at ``layout[m, 9 + k]``
+``node_bodies``     [Q, R, 24]       rigid bodies on beam nodes: beam (0 wing, 1 blade, -1 none),
                                      node x (m), beam-local DOFs of the node in kinematic order
                                      ``(u, v, w, v', w', phi)`` (6, -1 clamped), ``mu`` (16,
                                      :meth:`tiltti.beam.RigidBody.mass_moments`)
-``wing_damping``    [B, Nw, Nw]      structural damping matrix of the wing DOFs (zeros: none)
+``wing_damping``    [Q, Nw, Nw]      structural damping matrix of the wing DOFs (zeros: none)
 ``gauss_points``    [G], ``gauss_weights`` [G], ``shape_reference`` [G, 10, 15]
                                      (:func:`tiltti.beam.reference_shape_table`)
-``aero_points``     [B, 2, E, P, 5]  aerodynamic points of wing (0) and blade (1) elements: xi,
+``aero_points``     [Q, 2, E, P, 5]  aerodynamic points of wing (0) and blade (1) elements: xi,
                                      weight (fraction of the element length, 0 = padding), section
                                      angle (rad), chord (m), aerodynamic centre ahead of the elastic
                                      axis (m) (:class:`tiltti.coupled.CoupledAero`)
-``aero_shape``      [B, 2, E, P, 6, 15] physical shape functions of the rows (u, v, w, v', w', phi)
+``aero_shape``      [Q, 2, E, P, 6, 15] physical shape functions of the rows (u, v, w, v', w', phi)
                                      at those points
 ``alpha_grid``      [6, A], ``mach_grid`` [6, M], ``counts`` [6, 2] int32, ``values`` [6, A, M]:
                                      C81 tables of :func:`tiltti.c81.pack_airfoil`, wing airfoil in
@@ -239,7 +242,7 @@ def _mass_moments(sections: ti.template(), b, beam, e, g):
 
 
 @ti.func
-def beam_forces(b, beam, start, n_elements, omega, alpha, origin_accel, states: ti.template(),
+def beam_forces(b, mi, beam, start, n_elements, omega, alpha, origin_accel, states: ti.template(),
                 lengths: ti.template(), sections: ti.template(), dof_map: ti.template(),
                 node_bodies: ti.template(), gauss_points: ti.template(),
                 gauss_weights: ti.template(), shape_reference: ti.template(), out: ti.template()):
@@ -251,7 +254,7 @@ def beam_forces(b, beam, start, n_elements, omega, alpha, origin_accel, states: 
     moment = vec3(0.0)
     x_start = 0.0
     for e in range(n_elements):
-        length = lengths[b, beam, e]
+        length = lengths[mi, beam, e]
         dofs = mat3x15(0.0)
         for a in range(N_DOF):
             local = dof_map[beam, e, a]
@@ -279,9 +282,9 @@ def beam_forces(b, beam, start, n_elements, omega, alpha, origin_accel, states: 
                 z6_ddot[k] = coords[2, k]
             reference = vec3(x_start + gauss_points[g] * length, 0.0, 0.0)
             f6, f_section, m_section = section_inertia_force(
-                z6, z6_dot, z6_ddot, _mass_moments(sections, b, beam, e, g),
-                sections[b, beam, e, g, 9], reference, omega, alpha, origin_accel)
-            f10 = section_elastic_force(z, sections, b, beam, e, g)
+                z6, z6_dot, z6_ddot, _mass_moments(sections, mi, beam, e, g),
+                sections[mi, beam, e, g, 9], reference, omega, alpha, origin_accel)
+            f10 = section_elastic_force(z, sections, mi, beam, e, g)
             for k in ti.static(range(6)):
                 f10[k] += f6[k]
             weight = gauss_weights[g] * length
@@ -299,12 +302,12 @@ def beam_forces(b, beam, start, n_elements, omega, alpha, origin_accel, states: 
                 out[b, start + local] += element[a]
         x_start += length
     for i in range(node_bodies.shape[1]):
-        if ti.cast(node_bodies[b, i, 0], ti.i32) == beam:
+        if ti.cast(node_bodies[mi, i, 0], ti.i32) == beam:
             z6 = vec6(0.0)
             z6_dot = vec6(0.0)
             z6_ddot = vec6(0.0)
             for k in ti.static(range(6)):
-                local = ti.cast(node_bodies[b, i, 2 + k], ti.i32)
+                local = ti.cast(node_bodies[mi, i, 2 + k], ti.i32)
                 if local >= 0:
                     z6[k] = states[b, 0, start + local]
                     z6_dot[k] = states[b, 1, start + local]
@@ -312,21 +315,21 @@ def beam_forces(b, beam, start, n_elements, omega, alpha, origin_accel, states: 
             mu = mat4(0.0)
             for r in ti.static(range(4)):
                 for c in ti.static(range(4)):
-                    mu[r, c] = node_bodies[b, i, 8 + 4 * r + c]
+                    mu[r, c] = node_bodies[mi, i, 8 + 4 * r + c]
             f6, f_body, m_body = section_inertia_force(
-                z6, z6_dot, z6_ddot, mu, 0.0, vec3(node_bodies[b, i, 1], 0.0, 0.0), omega, alpha,
+                z6, z6_dot, z6_ddot, mu, 0.0, vec3(node_bodies[mi, i, 1], 0.0, 0.0), omega, alpha,
                 origin_accel)
             resultant += f_body
             moment += m_body
             for k in ti.static(range(6)):
-                local = ti.cast(node_bodies[b, i, 2 + k], ti.i32)
+                local = ti.cast(node_bodies[mi, i, 2 + k], ti.i32)
                 if local >= 0:
                     out[b, start + local] += f6[k]
     return resultant, moment
 
 
 @ti.func
-def beam_aero_forces(b, beam, start, n_elements, omega, origin_velocity, air, states: ti.template(),
+def beam_aero_forces(b, mi, beam, start, n_elements, omega, origin_velocity, air, states: ti.template(),
                      lengths: ti.template(), dof_map: ti.template(), aero_points: ti.template(),
                      aero_shape: ti.template(), params: ti.template(), alpha_grid: ti.template(),
                      mach_grid: ti.template(), counts: ti.template(), values: ti.template(),
@@ -340,14 +343,14 @@ def beam_aero_forces(b, beam, start, n_elements, omega, origin_velocity, air, st
     chord, C81 table ``3 beam + k`` of the packed tables, generalized force
     ``S^T [f_y a + f_z b, m_x (b . Da)]``.
     """
-    rho = params[b, P_DENSITY]
-    sound = params[b, P_SPEED_OF_SOUND]
+    rho = params[mi, P_DENSITY]
+    sound = params[mi, P_SPEED_OF_SOUND]
     to_deg = 180.0 / math.pi
     resultant = vec3(0.0)
     moment = vec3(0.0)
     x_start = 0.0
     for e in range(n_elements):
-        length = lengths[b, beam, e]
+        length = lengths[mi, beam, e]
         element = vec15(0.0)
         dofs = vec15(0.0)
         dofs_dot = vec15(0.0)
@@ -357,7 +360,7 @@ def beam_aero_forces(b, beam, start, n_elements, omega, origin_velocity, air, st
                 dofs[a] = states[b, 0, start + local]
                 dofs_dot[a] = states[b, 1, start + local]
         for p in range(aero_points.shape[3]):
-            fraction = aero_points[b, beam, e, p, A_WEIGHT]
+            fraction = aero_points[mi, beam, e, p, A_WEIGHT]
             if fraction != 0.0:
                 z = vec6(0.0)
                 z_dot = vec6(0.0)
@@ -365,21 +368,21 @@ def beam_aero_forces(b, beam, start, n_elements, omega, origin_velocity, air, st
                     group = ti.static(_GROUP_OF_ROW[k])
                     for j in ti.static(range(_SIZE[group])):
                         a = ti.static(_FIRST[group] + j)
-                        shape_ka = aero_shape[b, beam, e, p, k, a]
+                        shape_ka = aero_shape[mi, beam, e, p, k, a]
                         z[k] += shape_ka * dofs[a]
                         z_dot[k] += shape_ka * dofs_dot[a]
-                position = vec3(x_start + aero_points[b, beam, e, p, A_XI] * length + z[0], z[1], z[2])
+                position = vec3(x_start + aero_points[mi, beam, e, p, A_XI] * length + z[0], z[1], z[2])
                 velocity = origin_velocity + omega.cross(position) + vec3(z_dot[0], z_dot[1], z_dot[2])
                 g1, g2 = z[3], z[4]
-                angle = aero_points[b, beam, e, p, A_SECTION_ANGLE] + z[5]
+                angle = aero_points[mi, beam, e, p, A_SECTION_ANGLE] + z[5]
                 cs, sn = ti.cos(angle), ti.sin(angle)
                 av = vec3(-(g1 * cs + g2 * sn), cs, sn)
                 bv = vec3(g1 * sn - g2 * cs, -sn, cs)
                 a_dot = vec3(-cs * z_dot[3] - sn * z_dot[4], 0.0, 0.0) + z_dot[5] * bv
                 normal = av.cross(bv)
                 omega_x = bv.dot(a_dot) + omega.dot(normal)
-                chord = aero_points[b, beam, e, p, A_CHORD]
-                y_ac = aero_points[b, beam, e, p, A_AC_OFFSET]
+                chord = aero_points[mi, beam, e, p, A_CHORD]
+                y_ac = aero_points[mi, beam, e, p, A_AC_OFFSET]
                 relative = air - velocity
                 wy = av.dot(relative)
                 wz = bv.dot(relative) + (0.5 * chord - y_ac) * omega_x
@@ -405,7 +408,7 @@ def beam_aero_forces(b, beam, start, n_elements, omega, origin_velocity, air, st
                     group = ti.static(_GROUP_OF_ROW[k])
                     for j in ti.static(range(_SIZE[group])):
                         a = ti.static(_FIRST[group] + j)
-                        element[a] += weight * aero_shape[b, beam, e, p, k, a] * gen[k]
+                        element[a] += weight * aero_shape[mi, beam, e, p, k, a] * gen[k]
                 resultant += weight * f_frame
                 moment += weight * (position.cross(f_frame) + mx * normal)
         for a in range(N_DOF):
@@ -657,6 +660,7 @@ def rigid_body_force(bodies: ti.template(), b, i, omega, alpha, accel, W, V):
 def coupled_residual_kernel(
     states: ti.types.ndarray(dtype=ti.f64, ndim=3),
     time: ti.types.ndarray(dtype=ti.f64, ndim=1),
+    model_of_case: ti.types.ndarray(dtype=ti.i32, ndim=1),
     params: ti.types.ndarray(dtype=ti.f64, ndim=2),
     layout: ti.types.ndarray(dtype=ti.i32, ndim=2),
     joints: ti.types.ndarray(dtype=ti.f64, ndim=3),
@@ -685,8 +689,9 @@ def coupled_residual_kernel(
     Layouts: module docstring."""
     ti.loop_config(block_dim=1)
     for b in range(states.shape[0]):
+        mi = model_of_case[b]
         n_blades = layout.shape[1] - N_PARENT - 3
-        n_wing = layout[b, N_PARENT + n_blades]
+        n_wing = layout[mi, N_PARENT + n_blades]
         t = time[b]
         for i in range(out.shape[1]):
             out[b, i] = 0.0
@@ -694,12 +699,12 @@ def coupled_residual_kernel(
         qp_dot = vec9(0.0)
         qp_ddot = vec9(0.0)
         for p in ti.static(range(N_PARENT)):
-            index = layout[b, p]
+            index = layout[mi, p]
             if index >= 0:
                 qp[p] = states[b, 0, index]
                 qp_dot[p] = states[b, 1, index]
                 qp_ddot[p] = states[b, 2, index]
-        ctrl = controls_at(params, b, t)
+        ctrl = controls_at(params, mi, t)
         eye = ti.Matrix.identity(ti.f64, 3)
         # current link and the stored pylon and spinning-hub frames: rotation, omega, alpha,
         # v_O, a_O, W, V
@@ -716,50 +721,50 @@ def coupled_residual_kernel(
             n_elements = 0
             if step == 0:
                 beam = 0
-                n_elements = layout[b, N_PARENT + n_blades + 1]
+                n_elements = layout[mi, N_PARENT + n_blades + 1]
             else:
                 j = step - 1
-                kind = ti.cast(joints[b, j, J_KIND], ti.i32)
+                kind = ti.cast(joints[mi, j, J_KIND], ti.i32)
                 if kind >= 0:
-                    base = ti.cast(joints[b, j, J_BASE], ti.i32)
+                    base = ti.cast(joints[mi, j, J_BASE], ti.i32)
                     if base == BASE_PYLON:
                         rot, om, al, vel, acc, W, V = rot_py, om_py, al_py, vel_py, acc_py, W_py, V_py
                     elif base == BASE_SPIN:
                         rot, om, al, vel, acc, W, V = rot_sp, om_sp, al_sp, vel_sp, acc_sp, W_sp, V_sp
                     rot, om, al, vel, acc, W, V = joint_step(rot, om, al, vel, acc, W, V, joints,
-                                                             params, b, j, ctrl, qp, qp_dot,
+                                                             params, mi, j, ctrl, qp, qp_dot,
                                                              qp_ddot, t)
-                    action = ti.cast(joints[b, j, J_ACTION], ti.i32)
+                    action = ti.cast(joints[mi, j, J_ACTION], ti.i32)
                     if action == ACTION_PYLON:
                         rot_py, om_py, al_py, vel_py, acc_py, W_py, V_py = rot, om, al, vel, acc, W, V
                     elif action == ACTION_HUB:
                         rot_sp, om_sp, al_sp, vel_sp, acc_sp, W_sp, V_sp = rot, om, al, vel, acc, W, V
                     if action >= ACTION_PYLON and action <= ACTION_DRIVE and with_structure:
-                        parent_force += rigid_body_force(bodies, b, action - 1, om, al, acc, W, V)
+                        parent_force += rigid_body_force(bodies, mi, action - 1, om, al, acc, W, V)
                     elif action == ACTION_BLADE:
                         beam = 1
-                        start = layout[b, N_PARENT + ti.cast(joints[b, j, J_BLADE], ti.i32)]
-                        n_elements = layout[b, N_PARENT + n_blades + 2]
+                        start = layout[mi, N_PARENT + ti.cast(joints[mi, j, J_BLADE], ti.i32)]
+                        n_elements = layout[mi, N_PARENT + n_blades + 2]
             if beam >= 0:
                 if with_structure:
-                    resultant, moment = beam_forces(b, beam, start, n_elements, om, al, acc,
+                    resultant, moment = beam_forces(b, mi, beam, start, n_elements, om, al, acc,
                                                     states, lengths, sections, dof_map,
                                                     node_bodies, gauss_points, gauss_weights,
                                                     shape_reference, out)
                     if beam == 1:
                         parent_force += V.transpose() @ resultant + W.transpose() @ moment
-                with_loads = (parts & PART_AERO) != 0 and params[b, P_HAS_AERO] > 0.5
+                with_loads = (parts & PART_AERO) != 0 and params[mi, P_HAS_AERO] > 0.5
                 if beam == 0:
-                    with_loads = with_loads and params[b, P_WING_LOADS] > 0.5
+                    with_loads = with_loads and params[mi, P_WING_LOADS] > 0.5
                 if with_loads:
-                    air = vec3(params[b, P_WING_AIR], params[b, P_WING_AIR + 1],
-                               params[b, P_WING_AIR + 2])
+                    air = vec3(params[mi, P_WING_AIR], params[mi, P_WING_AIR + 1],
+                               params[mi, P_WING_AIR + 2])
                     if beam == 1:
-                        wind = vec3(params[b, P_WIND], params[b, P_WIND + 1], params[b, P_WIND + 2])
+                        wind = vec3(params[mi, P_WIND], params[mi, P_WIND + 1], params[mi, P_WIND + 2])
                         shaft = vec3(rot_py[0, 1], rot_py[1, 1], rot_py[2, 1])
-                        air = rot.transpose() @ (wind - params[b, P_INDUCED] * shaft)
+                        air = rot.transpose() @ (wind - params[mi, P_INDUCED] * shaft)
                     f_aero, m_aero = beam_aero_forces(
-                        b, beam, start, n_elements, om, vel, air, states, lengths, dof_map,
+                        b, mi, beam, start, n_elements, om, vel, air, states, lengths, dof_map,
                         aero_points, aero_shape, params, alpha_grid, mach_grid, counts, values, out)
                     if beam == 1:
                         parent_force -= V.transpose() @ f_aero + W.transpose() @ m_aero
@@ -767,16 +772,16 @@ def coupled_residual_kernel(
         thrust[b] = hub_force.dot(vec3(rot_py[0, 1], rot_py[1, 1], rot_py[2, 1]))
         # gimbal spring and damper, parent generalized forces
         for p in ti.static(range(N_PARENT)):
-            index = layout[b, p]
+            index = layout[mi, p]
             if index >= 0:
                 extra = 0.0
                 if ti.static(p == 6 or p == 7) and with_structure:
-                    extra = (params[b, P_GIMBAL_STIFFNESS] * qp[p]
-                             + params[b, P_GIMBAL_DAMPING] * qp_dot[p])
+                    extra = (params[mi, P_GIMBAL_STIFFNESS] * qp[p]
+                             + params[mi, P_GIMBAL_DAMPING] * qp_dot[p])
                 out[b, index] += parent_force[p] + extra
         # wing structural damping
         for i in range(n_wing if with_structure else 0):
             acc_d = 0.0
             for k in range(n_wing):
-                acc_d += wing_damping[b, i, k] * states[b, 1, k]
+                acc_d += wing_damping[mi, i, k] * states[b, 1, k]
             out[b, i] += acc_d

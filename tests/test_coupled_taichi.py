@@ -233,11 +233,40 @@ def test_results_do_not_depend_on_batch_size_or_order(taichi_runtime):
         single = run([i])
         n = structures[i].layout.n_dofs
         np.testing.assert_array_equal(single[0, :n], forward[i, :n])
-    # a batch of 64 copies of case 2 (with aerodynamics): each equals the single evaluation
-    batch = CoupledBatch.pack([structures[2]] * 64, [controls[2]] * 64)
+    # 64 copies of case 2 (with aerodynamics), packed 64 times or once: each row equals the
+    # single evaluation
     n = structures[2].layout.n_dofs
-    many = batch.residual(*(np.tile(states[2][k], (64, 1)) for k in range(3)), times[2])
+    rows = [np.tile(states[2][k], (64, 1)) for k in range(3)]
+    many = CoupledBatch.pack([structures[2]] * 64, [controls[2]] * 64).residual(*rows, times[2])
     np.testing.assert_array_equal(many, np.tile(forward[2, :n], (64, 1)))
+    once = CoupledBatch.pack([structures[2]], [controls[2]]).residual(*rows, times[2])
+    np.testing.assert_array_equal(once, many)
+
+
+def test_many_states_of_few_packed_models(taichi_runtime):
+    # models= maps state rows onto packed models (finite-difference columns of one model as
+    # extra cases): rows in any order and multiplicity give the one-model evaluations exactly.
+    cases = _aero_cases()[:3]
+    batch = CoupledBatch.pack([c[0] for c in cases], [c[1] for c in cases])
+    width = int(batch.n_dofs.max())
+    rows = np.array([2, 0, 0, 1, 2, 2])
+    states = [_state(cases[m][0].structure, 80 + i, cases[m][2]) for i, m in enumerate(rows)]
+    times = np.linspace(0.1, 0.3, rows.size)
+    padded = [_pad([st[k] for st in states], width) for k in range(3)]
+    out = batch.residual(*padded, times, models=rows)
+    for i, m in enumerate(rows):
+        model, controls, _ = cases[m]
+        n = model.layout.n_dofs
+        single = CoupledBatch.pack([model], [controls]).residual(
+            *(v[None, :n] for v in states[i]), times[i])
+        np.testing.assert_array_equal(out[i, :n], single[0])
+        assert np.all(out[i, n:] == 0.0)
+        _assert_parity(out[i], residual(model, controls, *states[i], times[i]), model.layout,
+                       f"row {i} (model {m})")
+    with pytest.raises(ValueError, match="models="):
+        batch.residual(*(v[:2] for v in padded), 0.0)
+    with pytest.raises(ValueError, match="models"):
+        batch.residual(*padded, 0.0, models=rows + 1)
 
 
 def test_packing_names_what_the_kernel_cannot_batch():

@@ -208,12 +208,28 @@ def _node_body_rows(mesh: BeamMesh, beam: int) -> list[np.ndarray]:
 class CoupledBatch:
     """B coupled structures packed for :func:`tiltti.kernels.coupled.coupled_residual_kernel`.
 
-    Build with :meth:`pack`. ``n_dofs[b]`` is each case's DOF count; state and residual arrays
-    are ``[B, max(n_dofs)]``, zero past each case's own count.
+    Build with :meth:`pack`. ``n_dofs[m]`` is each packed model's DOF count; state and residual
+    arrays are ``[B, max(n_dofs)]``, zero past each case's own count. Each state row (case) is
+    evaluated with one packed model (``models=`` of the evaluation methods), so many states of
+    one model share its packed arrays.
     """
 
     n_dofs: np.ndarray
     arrays: dict
+
+    def _model_of_case(self, models, n_rows: int) -> np.ndarray:
+        """Packed model of each state row: ``models`` [B] or, by default, row ``b`` -> model ``b``
+        (or every row -> model 0 when a single model was packed)."""
+        if models is None:
+            if n_rows != self.n_cases and self.n_cases != 1:
+                raise ValueError(f"{n_rows} state rows for {self.n_cases} packed models: pass "
+                                 "models= (the packed model of each row)")
+            models = np.arange(n_rows) if self.n_cases == n_rows else np.zeros(n_rows, dtype=int)
+        models = np.asarray(models)
+        if models.shape != (n_rows,) or models.min() < 0 or models.max() >= self.n_cases:
+            raise ValueError(f"models: shape {models.shape} and values in [{models.min()}, "
+                             f"{models.max()}] must be ({n_rows},) in [0, {self.n_cases - 1}]")
+        return np.ascontiguousarray(models, dtype=np.int32)
 
     @classmethod
     def pack(cls, models: Sequence, controls: Sequence[Controls]) -> CoupledBatch:
@@ -333,7 +349,7 @@ class CoupledBatch:
     def n_cases(self) -> int:
         return int(self.n_dofs.size)
 
-    def structural_residual(self, q, q_dot, q_ddot, time) -> np.ndarray:
+    def structural_residual(self, q, q_dot, q_ddot, time, models=None) -> np.ndarray:
         """Inertial + elastic + structural damping forces of every case (vacuum residual).
 
         Parameters
@@ -343,23 +359,27 @@ class CoupledBatch:
             order (entries past a case's count are ignored).
         time:
             s, scalar or ``[B]``.
+        models:
+            ``[B]`` packed model of each state row (e.g. finite-difference columns of one
+            model as extra cases); default: row ``b`` is model ``b``, or every row model 0
+            when one model was packed.
 
         Returns
         -------
         ndarray ``[B, max(n_dofs)]``
             :func:`tiltti.coupled.structural_residual` of every case, zero past its count.
         """
-        return self._evaluate(q, q_dot, q_ddot, time, structure=True, aero=False)[0]
+        return self._evaluate(q, q_dot, q_ddot, time, models, structure=True, aero=False)[0]
 
-    def residual(self, q, q_dot, q_ddot, time) -> np.ndarray:
+    def residual(self, q, q_dot, q_ddot, time, models=None) -> np.ndarray:
         """``structural_residual - aerodynamic_forces`` of every case, ``[B, max(n_dofs)]``.
 
         :func:`tiltti.coupled.residual`; arguments as :meth:`structural_residual`. Cases packed
         without aerodynamics give their structural residual.
         """
-        return self._evaluate(q, q_dot, q_ddot, time, structure=True, aero=True)[0]
+        return self._evaluate(q, q_dot, q_ddot, time, models, structure=True, aero=True)[0]
 
-    def aerodynamic_forces(self, q, q_dot, time, with_thrust: bool = False):
+    def aerodynamic_forces(self, q, q_dot, time, with_thrust: bool = False, models=None):
         """Generalized aerodynamic forces of every case (:func:`tiltti.coupled.aerodynamic_forces`).
 
         Parameters
@@ -370,6 +390,8 @@ class CoupledBatch:
             s, scalar or ``[B]``.
         with_thrust:
             Also return the rotor thrust.
+        models:
+            As :meth:`structural_residual`.
 
         Returns
         -------
@@ -379,10 +401,11 @@ class CoupledBatch:
             With ``with_thrust`` only: the blades' aerodynamic force along the shaft, N.
         """
         q = np.asarray(q, dtype=np.float64)
-        out, thrust = self._evaluate(q, q_dot, np.zeros_like(q), time, structure=False, aero=True)
+        out, thrust = self._evaluate(q, q_dot, np.zeros_like(q), time, models, structure=False,
+                                     aero=True)
         return (-out, thrust) if with_thrust else -out
 
-    def _evaluate(self, q, q_dot, q_ddot, time, structure: bool,
+    def _evaluate(self, q, q_dot, q_ddot, time, models, structure: bool,
                   aero: bool) -> tuple[np.ndarray, np.ndarray]:
         from tiltti.kernels.beam import compile_without_advanced_optimization
         from tiltti.kernels.coupled import PART_AERO, PART_STRUCTURE, coupled_residual_kernel
@@ -390,22 +413,24 @@ class CoupledBatch:
 
         ensure_taichi()
         width = int(self.n_dofs.max())
-        states = np.zeros((self.n_cases, 3, width))
+        n_rows = np.shape(q)[0] if np.ndim(q) == 2 else -1
+        states = np.zeros((max(n_rows, 0), 3, width))
         for i, v in enumerate((q, q_dot, q_ddot)):
             v = np.asarray(v, dtype=np.float64)
-            if v.shape != (self.n_cases, width):
+            if v.shape != (n_rows, width):
                 raise ValueError(f"state {('q', 'q_dot', 'q_ddot')[i]}: shape {v.shape} must be "
-                                 f"({self.n_cases}, {width})")
+                                 f"(cases, {width})")
             states[:, i] = v
-        for b, n in enumerate(self.n_dofs):
+        model_of_case = self._model_of_case(models, n_rows)
+        for b, n in enumerate(self.n_dofs[model_of_case]):
             states[b, :, n:] = 0.0
         times = np.ascontiguousarray(np.broadcast_to(np.asarray(time, dtype=np.float64),
-                                                     (self.n_cases,)))
-        out = np.empty((self.n_cases, width))
-        thrust = np.empty(self.n_cases)
+                                                     (n_rows,)))
+        out = np.empty((n_rows, width))
+        thrust = np.empty(n_rows)
         a = self.arrays
         with compile_without_advanced_optimization():
-            coupled_residual_kernel(states, times, a["params"], a["layout"], a["joints"],
+            coupled_residual_kernel(states, times, model_of_case, a["params"], a["layout"], a["joints"],
                                     a["bodies"], a["lengths"], a["sections"], a["dof_map"],
                                     a["node_bodies"], a["wing_damping"], a["gauss_points"],
                                     a["gauss_weights"], a["shape_reference"], a["aero_points"],
