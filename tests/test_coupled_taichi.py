@@ -1,8 +1,8 @@
 """The Taichi coupled residual (tiltti.coupled_taichi) against the numpy reference (tiltti.coupled).
 
 Tolerance: both sides evaluate the same float64 formulas and differ only in the order of the
-sums, so they agree to round-off of the largest terms (measured: ~4e-15 of the largest entry of
-each block). Each DOF block (wing, gimbal + azimuth, each blade) is compared at 1e-10 of that
+sums, so they agree to round-off of the largest terms (measured: at most 4e-16 of the largest
+entry of each block for the structural residual, 4e-15 for the aerodynamic forces). Each DOF block (wing, gimbal + azimuth, each blade) is compared at 1e-10 of that
 block's largest entry: five orders above round-off, and far below every physical term the
 kernel has to include (the smallest, e.g. the gimbal damper or the Caughey damping, are checked
 separately as differences, each at least 1e-6 of its block).

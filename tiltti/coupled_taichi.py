@@ -422,8 +422,7 @@ class CoupledBatch:
                                  f"(cases, {width})")
             states[:, i] = v
         model_of_case = self._model_of_case(models, n_rows)
-        for b, n in enumerate(self.n_dofs[model_of_case]):
-            states[b, :, n:] = 0.0
+        states *= (np.arange(width) < self.n_dofs[model_of_case][:, None])[:, None, :]
         times = np.ascontiguousarray(np.broadcast_to(np.asarray(time, dtype=np.float64),
                                                      (n_rows,)))
         out = np.empty((n_rows, width))
