@@ -233,16 +233,16 @@ class CoupledBatch:
 
     @classmethod
     def pack(cls, models: Sequence, controls: Sequence[Controls]) -> CoupledBatch:
-        """Pack B models and their controls into the kernel's arrays.
+        """Pack models and their controls into the kernel's arrays (once per batch).
 
         Parameters
         ----------
         models:
             :class:`tiltti.coupled.CoupledModel` (with or without aerodynamics) or
-            :class:`tiltti.coupled.CoupledStructure`, one per case; they share the blade count,
+            :class:`tiltti.coupled.CoupledStructure`; they share the blade count,
             the Gauss rule and (with aerodynamics) the two airfoil tables; beams are cantilevers.
         controls:
-            One :class:`tiltti.coupled.Controls` per case; its excitation, if any, is evaluated
+            One :class:`tiltti.coupled.Controls` per model; its excitation, if any, is evaluated
             inside the kernel at each call's time.
 
         Returns
@@ -256,6 +256,7 @@ class CoupledBatch:
         """
         from tiltti.kernels import coupled as kc
 
+        models, controls = list(models), list(controls)
         structures = [_structure_of(m) for m in models]
         if len(structures) != len(controls) or not structures:
             raise ValueError(f"CoupledBatch.pack: {len(structures)} models and {len(controls)} "
