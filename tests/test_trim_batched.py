@@ -113,3 +113,21 @@ def test_trim_command_blade_uses_the_batched_trim(tmp_path, capsys, taichi_runti
                                                    rotor_speed=description.rotor_speed)
     # printed with 3 decimals (deg)
     np.testing.assert_allclose([float(r[column]) for r in rows[1:]], np.degrees(expected.collective), atol=1e-3)
+
+
+def test_bench_aero_prints_the_elastic_trim(taichi_runtime, capsys):
+    # tiny size: the section runs, both paths agree on their common cases (no timing asserted)
+    import argparse
+
+    from tiltti import bench_aero
+
+    parser = argparse.ArgumentParser()
+    bench_aero.add_arguments(parser)
+    assert bench_aero.run(parser.parse_args(["--cases", "4", "--repeats", "1", "--reference-cases", "2"])) == 0
+    out = capsys.readouterr().out
+    assert "elastic freewheeling trim of 4 cases" in out and "4/4 converged" in out
+    assert "convergence flags agree" in out and "on the 2 cases" in out
+    difference = float(out.split("max |collective difference| ")[1].split()[0])
+    assert difference <= 1e-9  # same iteration on both paths (test above)
+    with pytest.raises(SystemExit, match="allowed"):
+        bench_aero.run(parser.parse_args(["--reference-cases", "0"]))

@@ -28,7 +28,8 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
     parser.add_argument("--cases", type=int, default=512, help="batch size B (default 512)")
     parser.add_argument("--repeats", type=int, default=20, help="timed repeats of the loads (default 20)")
     parser.add_argument("--reference-cases", type=int, default=8,
-                        help="cases of the elastic trim timed on the numpy per-case reference (default 8)")
+                        help="cases of the elastic trim timed on the numpy per-case reference (default 8, at most "
+                             "--cases)")
 
 
 def _best_time(function, repeats: int) -> float:
@@ -41,9 +42,9 @@ def run(args) -> int:
     from tiltti.c81 import pack_airfoil, shipped_airfoil
     from tiltti.runtime import ensure_taichi
 
-    if args.cases < 1 or args.repeats < 1 or not 1 <= args.reference_cases <= args.cases:
+    if args.cases < 1 or args.repeats < 1 or args.reference_cases < 1:
         raise SystemExit(f"tiltti bench aero: --cases {args.cases}, --repeats {args.repeats}, --reference-cases "
-                         f"{args.reference_cases}; allowed: >= 1 each, reference cases <= cases")
+                         f"{args.reference_cases}; allowed: >= 1 each")
     settings = ensure_taichi()
     description, planforms = aero.load_rotor_aero(aero.MODELS_DIR / "mtr_rotor_aero.toml")
     airfoil = shipped_airfoil(description.airfoil)
@@ -126,7 +127,7 @@ def run(args) -> int:
         print(f"  freewheeling trim of {n} cases ({backend:6s}): {timings[backend]:7.3f} s, "
               f"{converged}/{n} converged, <= {iterations} Newton iterations   (target < 10 s)")
     print(f"  trim ratio numpy / Taichi: {timings['numpy'] / timings['taichi']:.2f} x")
-    _bench_elastic_trim(n, args.reference_cases, description, airfoil, trim_speeds, rotor_speed)
+    _bench_elastic_trim(n, min(args.reference_cases, n), description, airfoil, trim_speeds, rotor_speed)
     return 0
 
 
