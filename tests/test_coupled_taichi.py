@@ -1,11 +1,13 @@
 """The Taichi coupled residual (tiltti.coupled_taichi) against the numpy reference (tiltti.coupled).
 
 Tolerance: both sides evaluate the same float64 formulas and differ only in the order of the
-sums, so they agree to round-off of the largest terms (measured: at most 4e-16 of the largest
-entry of each block for the structural residual, 4e-15 for the aerodynamic forces). Each DOF block (wing, gimbal + azimuth, each blade) is compared at 1e-10 of that
+sums, so they agree to round-off of the largest terms (measured: at most 1.5e-15 of the largest
+entry of each block below for the structural residual, 5e-14 for the aerodynamic forces). Each DOF block (wing, gimbal + azimuth, each blade) is compared at 1e-10 of that
 block's largest entry: five orders above round-off, and far below every physical term the
 kernel has to include (the smallest, e.g. the gimbal damper or the Caughey damping, are checked
-separately as differences, each at least 1e-6 of its block).
+separately as differences, each at least 1e-6 of its block). A block is one DOF kind of one beam
+(u, v, v', w, w', phi of the wing or of a blade: axial forces exceed bending moments by orders
+of magnitude) or one of the gimbal and azimuth rows.
 """
 
 from __future__ import annotations
@@ -140,13 +142,24 @@ def _pad(vectors, width):
     return out
 
 
+# kind of each of the nine global DOFs an element adds to a cantilever (CONTRIBUTING.md):
+# interior u(1/3), u(2/3), phi(1/2), then the outboard node's u, v, v', w, w', phi
+_BEAM_DOF_KINDS = ("u", "u", "phi", "u", "v", "v'", "w", "w'", "phi")
+
+
 def _blocks(layout):
-    fixed = [i for i in (*layout.gimbal, layout.azimuth) if i >= 0]
-    yield "wing", np.arange(layout.wing.start, layout.wing.stop)
-    if fixed:
-        yield "gimbal/azimuth", np.array(fixed)
-    for k, blade in enumerate(layout.blades):
-        yield f"blade {k}", np.arange(blade.start, blade.stop)
+    """Rows compared at one scale: each DOF kind of each beam (axial forces are orders of
+    magnitude above bending moments), and the gimbal and azimuth rows."""
+    beams = [("wing", layout.wing)] + [(f"blade {k}", b) for k, b in enumerate(layout.blades)]
+    for name, rows in beams:
+        rows = np.arange(rows.start, rows.stop)
+        kinds = np.array([_BEAM_DOF_KINDS[i % 9] for i in range(rows.size)])
+        for kind in dict.fromkeys(_BEAM_DOF_KINDS):
+            yield f"{name} {kind}", rows[kinds == kind]
+    for name, index in (("beta_x", layout.gimbal[0]), ("beta_z", layout.gimbal[1]),
+                        ("psi", layout.azimuth)):
+        if index >= 0:
+            yield name, np.array([index])
 
 
 def _assert_parity(kernel_row, reference, layout, label):
