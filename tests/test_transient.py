@@ -12,7 +12,6 @@ the moving block's band. The full-size validation runs with TILTTI_FULL=1.
 
 from __future__ import annotations
 
-import dataclasses
 import math
 
 import numpy as np
@@ -25,7 +24,6 @@ from tiltti.integrate import TimeGrid
 from tiltti.transient import (
     CHANNELS,
     TransientSettings,
-    TrimTangent,
     blade_coordinate_tangent,
     force_scale,
     run_transient,
@@ -121,6 +119,7 @@ def test_rotated_trim_tangent_equals_the_residual_derivatives_at_another_azimuth
 
 
 @pytest.mark.slow
+@pytest.mark.skipif(not full_validation(), reason="TILTTI_FULL=1 (a second trim and linearization, ~15 s)")
 def test_internal_eigen_is_the_eigenanalysis_of_the_same_trim(linearized, reduced_config):
     """The wing modes from the transient module's own linearization equal those of
     tiltti.tiltrotor.eigenanalysis (same trim path, same linearization): to round-off."""
@@ -189,3 +188,24 @@ def test_transient_damping_matches_the_eigenanalysis_reduced(linearized, mode):
     # the unexcited trim (1e-7)
     column = CHANNELS.index({"beam": "beam_w", "chord": "chord_v"}[mode])
     assert np.abs(sim.channels[:, column] - sim.trim_channels[column]).max() > 1e-5
+
+
+@pytest.mark.slow
+@pytest.mark.skipif(not full_validation(), reason="full form with TILTTI_FULL=1; the reduced form "
+                    "is test_transient_damping_matches_the_eigenanalysis_reduced")
+@pytest.mark.parametrize("mode", ["beam", "chord"])
+def test_transient_damping_matches_the_eigenanalysis_full(mode):
+    """The issue's cross-check: transient - eigen damping within 0.1 % of critical for the beam
+    and chord modes (axial flow: the multiblade system is time-invariant). Default settings (5
+    cycles, 50 revolutions at 90 steps per revolution, 10-cycle blocks limited to half the
+    window) except the beam amplitude, 1 deg (see CI_CASES), on the full-size baseline (217 DOFs
+    with the gimbal locked): about 10 min per mode on one core."""
+    config = _locked(load_configuration(builtin_model_path("mtr_baseline")))
+    settings = TransientSettings(mode=mode, amplitude_deg=1.0 if mode == "beam" else None)
+    result = run_transient(config, AIRSPEED_KT, settings)
+    sim = result.simulation
+    assert sim.status == "ok" and np.all(sim.step_residual_norm <= sim.residual_tolerance)
+    assert result.estimate.quality_flag == 0
+    assert abs(result.damping_ratio - result.eigen_damping_ratio) < 0.001, (
+        result.damping_ratio, result.eigen_damping_ratio, result.wall_time_s)
+    assert result.frequency_hz == pytest.approx(result.eigen_frequency_hz, rel=0.005)

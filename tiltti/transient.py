@@ -36,9 +36,25 @@ Every step uses this tangent at its current azimuth (so nothing is "refreshed"; 
 small perturbations and converges the nonlinear residual in one or two corrections). A step has
 converged when the max-norm of the residual from which the last correction was computed is
 below ``newton_tolerance * force_scale`` (``force_scale``: the largest inertial + elastic
-generalized force of the trimmed state, N or N m) and that correction is below
-``increment_tolerance`` (m or rad); the accepted residual norms of every step are kept in
-:class:`TransientResult` (``step_residual_norm``).
+generalized force of the trimmed state, N or N m; default ``1e-6``: ~1e-5 N on the MTR model) and
+that correction is below ``increment_tolerance`` (default 1e-9 m or rad); the last residual norm
+of every step is kept (:attr:`Simulation.step_residual_norm`). On top of the rotated
+linearization, the wing's and each blade's own beam tangent (:func:`tiltti.beam.assemble_beam`)
+is updated to the current deflection (:class:`TrimTangent`): the geometric coupling of the stiff
+blade axial DOFs to flap and lag changes too fast with the deflection otherwise.
+
+Measured (reduced MTR model, 73-75 DOFs, 50-100 kt): 3.2-3.4 residual evaluations per step
+under 1 deg cyclic or 2 deg collective excitation. Limits:
+
+* 5.4 deg of longitudinal cyclic (the brief's beam amplitude): the modified Newton stalls
+  during the excitation (contraction -> 1 on the blade axial DOFs): the tangent's dependence on
+  each blade's pitch (frame orientation, aerodynamic derivatives) is not in it. The beam cases
+  are therefore run at 1 deg until the coupled model has its own tangents.
+* The linearized baseline with the free gimbal (stiffness and damping 0) has unstable non-wing
+  modes at 50-100 kt: a gimbal mode near 0.2-0.8 Hz (growth 2-5 1/s) and blade flap-torsion modes
+  at 30-105 Hz (growth 1-12 1/s on the full-size model). The transient response of such a
+  condition diverges; with the gimbal locked the reduced model's blade modes grow at 0.4-1.6 1/s,
+  slow enough for a record of a few seconds.
 """
 
 from __future__ import annotations
