@@ -45,11 +45,12 @@ STATUS_STRUCTURE_VIOLATION = 4
  F_INCREMENT_ATOL, F_INCREMENT_RTOL) = range(10)
 N_FPARAMS = 10
 # integer parameters (index into iparams)
-I_STEP_BEGIN, I_N_STEPS, I_SAVE_EVERY, I_MAX_ITERATIONS, I_FIXED_ITERATIONS, I_INITIAL = range(6)
-N_IPARAMS = 6
-# per-case counters
-C_ITERATIONS, C_MAX_ITERATIONS, C_FAILED_STEP, C_STEPS = range(4)
-N_COUNTERS = 4
+(I_STEP_BEGIN, I_N_STEPS, I_SAVE_EVERY, I_MAX_ITERATIONS, I_FIXED_ITERATIONS, I_INITIAL,
+ I_FROZEN_TANGENT) = range(7)
+N_IPARAMS = 7
+# per-case counters (C_FACTORED: 1 once the frozen iteration matrix is factorised)
+C_ITERATIONS, C_MAX_ITERATIONS, C_FAILED_STEP, C_STEPS, C_FACTORED = range(5)
+N_COUNTERS = 5
 # rows of the per-case vector workspace vectors[b, row, :]
 V_Q_NEW, V_QDOT_NEW, V_QDDOT_NEW = range(3)
 N_VECTORS = 3
@@ -69,14 +70,19 @@ def make_stepping_kernel(assemble, storage):
     """Build the batched generalized-alpha kernel for one model assembly and one tangent storage.
 
     Returns ``kernel(state, vectors, q_mid, qdot_mid, qddot_mid, residual, increment, tangent,
-    tangent_map, solver_work, case_data, shared_data, scratch, status, counters, samples,
-    channel_q, channel_qdot, fparams, iparams)``:
+    residual_only_tangent, tangent_map, solver_work, case_data, shared_data, scratch, status,
+    counters, samples, channel_q, channel_qdot, fparams, iparams)``:
 
     * ``state`` ``[case, 3, n]``: ``q, qdot, qddot`` at the start, overwritten by the last
       accepted step; ``vectors`` ``[case, 3, n]`` workspace (the iterate of ``q, qdot, qddot``);
     * ``q_mid``, ``qdot_mid``, ``qddot_mid``, ``residual``, ``increment`` ``[case, n]`` workspace;
     * ``tangent`` ``[case, storage.storage_size]``, ``tangent_map`` ``storage.table()``,
       ``solver_work`` ``[case, storage.work_size]``;
+    * with ``iparams[I_FROZEN_TANGENT] = 1`` (modified Newton) the iteration matrix is assembled
+      and factorised at the first iteration of the run only (``counters[:, C_FACTORED]``) and
+      reused; later assemblies get zero tangent weights (a model may then skip its tangent) and
+      ``residual_only_tangent`` (same shape as ``tangent``) to add into, so that the factors stay
+      intact; otherwise ``residual_only_tangent`` may be ``[case, 1]``;
     * ``status`` int32 ``[case]`` (``STATUS_*``; only cases with ``STATUS_OK`` advance),
       ``counters`` int32 ``[case, 4]`` (Newton iterations in total, most in one step, first failed
       step or -1, accepted steps);
@@ -119,6 +125,7 @@ def make_stepping_kernel(assemble, storage):
         residual: ti.types.ndarray(dtype=ti.f64, ndim=2),
         increment: ti.types.ndarray(dtype=ti.f64, ndim=2),
         tangent: ti.types.ndarray(dtype=ti.f64, ndim=2),
+        residual_only_tangent: ti.types.ndarray(dtype=ti.f64, ndim=2),
         tangent_map: ti.types.ndarray(dtype=ti.i32, ndim=2),
         solver_work: ti.types.ndarray(dtype=ti.f64, ndim=2),
         case_data: ti.types.ndarray(dtype=ti.f64, ndim=2),
@@ -147,6 +154,7 @@ def make_stepping_kernel(assemble, storage):
         save_every = iparams[I_SAVE_EVERY]
         fixed_iterations = iparams[I_FIXED_ITERATIONS]
         max_iterations = iparams[I_MAX_ITERATIONS]
+        frozen_tangent = iparams[I_FROZEN_TANGENT]
         if fixed_iterations > 0:
             max_iterations = fixed_iterations
         # tangent weights d(q_mid)/d(q_new), d(qdot_mid)/d(q_new), d(qddot_mid)/d(q_new)
@@ -200,9 +208,15 @@ def make_stepping_kernel(assemble, storage):
                             qddot_mid[b, i] = (
                                 (1.0 - alpha_m) * vectors[b, V_QDDOT_NEW, i] + alpha_m * state[b, 2, i]
                             )
-                        assemble_at(b, t_mid, q_mid, qdot_mid, qddot_mid, weight_q, weight_qdot,
-                                    weight_qddot, residual, tangent, tangent_map, case_data,
-                                    shared_data, scratch)
+                        reuse = frozen_tangent == 1 and counters[b, C_FACTORED] == 1
+                        if reuse:
+                            assemble_at(b, t_mid, q_mid, qdot_mid, qddot_mid, 0.0, 0.0, 0.0,
+                                        residual, residual_only_tangent, tangent_map, case_data,
+                                        shared_data, scratch)
+                        else:
+                            assemble_at(b, t_mid, q_mid, qdot_mid, qddot_mid, weight_q,
+                                        weight_qdot, weight_qddot, residual, tangent, tangent_map,
+                                        case_data, shared_data, scratch)
                         residual_norm = 0.0
                         for i in range(n):
                             r = residual[b, i]
@@ -211,9 +225,15 @@ def make_stepping_kernel(assemble, storage):
                             residual_norm = ti.max(residual_norm, ti.abs(r))
                             residual[b, i] = -r
                         if status[b] == STATUS_OK:
-                            solved = storage.solve(tangent, tangent_map, solver_work, b, residual,
-                                                   increment)
-                            if solved != SOLVE_OK:
+                            solved = SOLVE_OK
+                            if not reuse:
+                                solved = storage.factor(tangent, tangent_map, solver_work, b)
+                                if frozen_tangent == 1 and solved == SOLVE_OK:
+                                    counters[b, C_FACTORED] = 1
+                            if solved == SOLVE_OK:
+                                storage.solve_factored(tangent, tangent_map, solver_work, b,
+                                                       residual, increment)
+                            else:
                                 status[b] = _solve_status_to_case_status(solved)
                         if status[b] == STATUS_OK:
                             increment_norm = 0.0

@@ -37,7 +37,10 @@ floats of ``work[b, :]``, ``s.table()`` the int32 table ``tangent_map`` to pass 
   ``SOLVE_STRUCTURE_VIOLATION``,
 * ``s.solve(tangent, tangent_map, work, b, rhs, x) -> int`` factorises in place and solves
   ``tangent x = rhs`` for case ``b`` (``rhs``, ``x``: ``[case, n]`` arrays, model numbering), and
-  returns ``SOLVE_OK``, ``SOLVE_SINGULAR`` or ``SOLVE_STRUCTURE_VIOLATION``.
+  returns ``SOLVE_OK``, ``SOLVE_SINGULAR`` or ``SOLVE_STRUCTURE_VIOLATION``; it is
+  ``s.factor(tangent, tangent_map, work, b) -> int`` followed by
+  ``s.solve_factored(tangent, tangent_map, work, b, rhs, x)``, which reuses the factors (kept in
+  ``tangent`` and ``work``) for further right-hand sides.
 
 The numpy reference of both solves is ``numpy.linalg.solve`` of the dense matrix
 (:meth:`BlockArrowStructure.to_dense` maps packed storage back to it).
@@ -296,8 +299,8 @@ class DenseTangent:
             tangent[b, i * n + j] += value
 
         @ti.func
-        def solve(tangent: ti.template(), tangent_map: ti.template(), work: ti.template(), b,
-                  rhs: ti.template(), x: ti.template()) -> ti.i32:
+        def factor(tangent: ti.template(), tangent_map: ti.template(), work: ti.template(),
+                   b) -> ti.i32:
             status = SOLVE_OK
             if tangent[b, violation] != 0.0:
                 status = SOLVE_STRUCTURE_VIOLATION
@@ -342,33 +345,47 @@ class DenseTangent:
                         inv = 1.0 / pivot
                         for i in range(j + 1, n):
                             tangent[b, i * n + j] = work[b, col + i] * inv
+            return status
+
+        @ti.func
+        def solve_factored(tangent: ti.template(), tangent_map: ti.template(),
+                           work: ti.template(), b, rhs: ti.template(), x: ti.template()):
+            piv = 2 * n
+            # y = P rhs, then L y' = y, U x = y'
+            for i in range(n):
+                work[b, i] = rhs[b, i]
+            for j in range(n):
+                p = ti.i32(work[b, piv + j])
+                if p != j:
+                    tmp = work[b, j]
+                    work[b, j] = work[b, p]
+                    work[b, p] = tmp
+            for i in range(n):
+                s = work[b, i]
+                for k in range(i):
+                    s -= tangent[b, i * n + k] * work[b, k]
+                work[b, i] = s
+            for ii in range(n):
+                i = n - 1 - ii
+                s = work[b, i]
+                for k in range(i + 1, n):
+                    s -= tangent[b, i * n + k] * work[b, k]
+                work[b, i] = s / tangent[b, i * n + i]
+            for i in range(n):
+                x[b, i] = work[b, i]
+
+        @ti.func
+        def solve(tangent: ti.template(), tangent_map: ti.template(), work: ti.template(), b,
+                  rhs: ti.template(), x: ti.template()) -> ti.i32:
+            status = factor(tangent, tangent_map, work, b)
             if status == SOLVE_OK:
-                # y = P rhs, then L y' = y, U x = y'
-                for i in range(n):
-                    work[b, i] = rhs[b, i]
-                for j in range(n):
-                    p = ti.i32(work[b, piv + j])
-                    if p != j:
-                        tmp = work[b, j]
-                        work[b, j] = work[b, p]
-                        work[b, p] = tmp
-                for i in range(n):
-                    s = work[b, i]
-                    for k in range(i):
-                        s -= tangent[b, i * n + k] * work[b, k]
-                    work[b, i] = s
-                for ii in range(n):
-                    i = n - 1 - ii
-                    s = work[b, i]
-                    for k in range(i + 1, n):
-                        s -= tangent[b, i * n + k] * work[b, k]
-                    work[b, i] = s / tangent[b, i * n + i]
-                for i in range(n):
-                    x[b, i] = work[b, i]
+                solve_factored(tangent, tangent_map, work, b, rhs, x)
             return status
 
         self.zero = zero
         self.add = add
+        self.factor = factor
+        self.solve_factored = solve_factored
         self.solve = solve
 
     def table(self) -> np.ndarray:
@@ -384,13 +401,12 @@ class DenseTangent:
 
 
 @ti.func
-def _dense_lu_solve_inplace(a: ti.template(), b, a0, n, x: ti.template(), x0, piv: ti.template(),
-                            p0) -> ti.i32:
-    """Solve ``A y = x`` in place: ``A`` row-major ``n x n`` at ``a[b, a0:]``, ``x[b, x0:x0+n]``.
+def _dense_lu_factor(a: ti.template(), b, a0, n, piv: ti.template(), p0) -> ti.i32:
+    """LU with partial pivoting in place of ``A`` (row-major ``n x n`` at ``a[b, a0:]``).
 
-    Right-looking Gaussian elimination with partial pivoting (Golub & Van Loan Alg. 3.4.1); used
-    for the small Schur complement only (n = coupling set size), where the loop order does not
-    matter. ``piv[b, p0:p0+n]`` receives the pivot rows.
+    Right-looking Gaussian elimination (Golub & Van Loan Alg. 3.4.1); used for the small Schur
+    complement only (n = coupling set size), where the loop order does not matter.
+    ``piv[b, p0:p0+n]`` receives the pivot rows.
     """
     status = SOLVE_OK
     for j in range(n):
@@ -408,9 +424,6 @@ def _dense_lu_solve_inplace(a: ti.template(), b, a0, n, x: ti.template(), x0, pi
                     tmp = a[b, a0 + j * n + k]
                     a[b, a0 + j * n + k] = a[b, a0 + best * n + k]
                     a[b, a0 + best * n + k] = tmp
-                tmp = x[b, x0 + j]
-                x[b, x0 + j] = x[b, x0 + best]
-                x[b, x0 + best] = tmp
             pivot = a[b, a0 + j * n + j]
             if pivot == 0.0 or not (ti.abs(pivot) < 1e300):
                 status = SOLVE_SINGULAR
@@ -421,15 +434,30 @@ def _dense_lu_solve_inplace(a: ti.template(), b, a0, n, x: ti.template(), x0, pi
                     a[b, a0 + i * n + j] = l
                     for k in range(j + 1, n):
                         a[b, a0 + i * n + k] -= l * a[b, a0 + j * n + k]
-                    x[b, x0 + i] -= l * x[b, x0 + j]
-    if status == SOLVE_OK:
-        for ii in range(n):
-            i = n - 1 - ii
-            s = x[b, x0 + i]
-            for k in range(i + 1, n):
-                s -= a[b, a0 + i * n + k] * x[b, x0 + k]
-            x[b, x0 + i] = s / a[b, a0 + i * n + i]
     return status
+
+
+@ti.func
+def _dense_lu_apply(a: ti.template(), b, a0, n, x: ti.template(), x0, piv: ti.template(), p0):
+    """Solve in place with the factors of :func:`_dense_lu_factor` (``P A = L U``, whole rows
+    swapped as in LAPACK getrf): ``x <- P x``, then ``L`` and ``U`` substitutions."""
+    for j in range(n):
+        p = ti.i32(piv[b, p0 + j])
+        if p != j:
+            tmp = x[b, x0 + j]
+            x[b, x0 + j] = x[b, x0 + p]
+            x[b, x0 + p] = tmp
+    for i in range(n):
+        s = x[b, x0 + i]
+        for k in range(i):
+            s -= a[b, a0 + i * n + k] * x[b, x0 + k]
+        x[b, x0 + i] = s
+    for ii in range(n):
+        i = n - 1 - ii
+        s = x[b, x0 + i]
+        for k in range(i + 1, n):
+            s -= a[b, a0 + i * n + k] * x[b, x0 + k]
+        x[b, x0 + i] = s / a[b, a0 + i * n + i]
 
 
 class BlockArrowTangent:
@@ -480,10 +508,8 @@ class BlockArrowTangent:
                 tangent[b, violation] += 1.0
 
         @ti.func
-        def band_factor_and_condense(tangent: ti.template(), tangent_map: ti.template(),
-                                     work: ti.template(), b, k) -> ti.i32:
-            """LU of block k (no pivoting), X_k = A_k^-1 B_k, y_k = A_k^-1 r_k in place, and
-            D -= C_k X_k, r_c -= C_k y_k."""
+        def factor_block(tangent: ti.template(), tangent_map: ti.template(), b, k) -> ti.i32:
+            """LU of block k (no pivoting), X_k = A_k^-1 B_k in place of B_k, D -= C_k X_k."""
             status = SOLVE_OK
             row = n + k  # block rows of the table (BlockArrowStructure.table)
             nk = tangent_map[row, _B_SIZE]
@@ -492,7 +518,6 @@ class BlockArrowTangent:
             a0 = tangent_map[row, _B_BAND]
             bs0 = tangent_map[row, _B_STRIP_B]
             cs0 = tangent_map[row, _B_STRIP_C]
-            y0 = tangent_map[row, _B_START]
             # band LU, A[i, j] at a0 + i*ld + (j - i + w); Doolittle, row i from rows above
             for i in range(nk):
                 if status == SOLVE_OK:
@@ -513,78 +538,111 @@ class BlockArrowTangent:
                     if pivot == 0.0 or not (ti.abs(pivot) < 1e300):
                         status = SOLVE_SINGULAR
             if status == SOLVE_OK:
-                # forward substitution L Z = [B_k | r_k] and back substitution U [X_k | y_k] = Z;
-                # the n_c columns of a row are accumulated together in a small vector (static
-                # loop of n_c, independent multiply-adds)
+                # forward substitution L Z = B_k and back substitution U X_k = Z; the n_c
+                # columns of a row are accumulated together in a small vector (static loop of
+                # n_c, independent multiply-adds)
                 for i in range(nk):
-                    jlo = ti.max(0, i - w)
                     acc = ti.Vector.zero(ti.f64, nc)
                     for c in ti.static(range(nc)):
                         acc[c] = tangent[b, bs0 + i * nc + c]
-                    s = work[b, y0 + i]
-                    for j in range(jlo, i):
+                    for j in range(ti.max(0, i - w), i):
                         l = tangent[b, a0 + i * ld + (j - i + w)]
                         for c in ti.static(range(nc)):
                             acc[c] -= l * tangent[b, bs0 + j * nc + c]
-                        s -= l * work[b, y0 + j]
                     for c in ti.static(range(nc)):
                         tangent[b, bs0 + i * nc + c] = acc[c]
-                    work[b, y0 + i] = s
                 for ii in range(nk):
                     i = nk - 1 - ii
-                    jhi = ti.min(nk, i + w + 1)
                     acc = ti.Vector.zero(ti.f64, nc)
                     for c in ti.static(range(nc)):
                         acc[c] = tangent[b, bs0 + i * nc + c]
-                    s = work[b, y0 + i]
-                    for j in range(i + 1, jhi):
+                    for j in range(i + 1, ti.min(nk, i + w + 1)):
                         u = tangent[b, a0 + i * ld + (j - i + w)]
                         for c in ti.static(range(nc)):
                             acc[c] -= u * tangent[b, bs0 + j * nc + c]
-                        s -= u * work[b, y0 + j]
                     inv = 1.0 / tangent[b, a0 + i * ld + w]
                     for c in ti.static(range(nc)):
                         tangent[b, bs0 + i * nc + c] = acc[c] * inv
-                    work[b, y0 + i] = s * inv
-                # condense: D -= C_k X_k, r_c -= C_k y_k
+                # condense: D -= C_k X_k
                 for r in range(nc):
                     acc = ti.Vector.zero(ti.f64, nc)
-                    s = 0.0
                     for i in range(nk):
                         c_ri = tangent[b, cs0 + r * nk + i]
                         for c in ti.static(range(nc)):
                             acc[c] += c_ri * tangent[b, bs0 + i * nc + c]
-                        s += c_ri * work[b, y0 + i]
                     for c in ti.static(range(nc)):
                         tangent[b, d_off + r * nc + c] -= acc[c]
-                    work[b, nc_start + r] -= s
             return status
+
+        @ti.func
+        def solve_block_rhs(tangent: ti.template(), tangent_map: ti.template(),
+                            work: ti.template(), b, k):
+            """y_k = A_k^-1 r_k in place (band factors of block k), then r_c -= C_k y_k."""
+            row = n + k
+            nk = tangent_map[row, _B_SIZE]
+            w = tangent_map[row, _B_HBW]
+            ld = 2 * w + 1
+            a0 = tangent_map[row, _B_BAND]
+            cs0 = tangent_map[row, _B_STRIP_C]
+            y0 = tangent_map[row, _B_START]
+            for i in range(nk):
+                s = work[b, y0 + i]
+                for j in range(ti.max(0, i - w), i):
+                    s -= tangent[b, a0 + i * ld + (j - i + w)] * work[b, y0 + j]
+                work[b, y0 + i] = s
+            for ii in range(nk):
+                i = nk - 1 - ii
+                s = work[b, y0 + i]
+                for j in range(i + 1, ti.min(nk, i + w + 1)):
+                    s -= tangent[b, a0 + i * ld + (j - i + w)] * work[b, y0 + j]
+                work[b, y0 + i] = s / tangent[b, a0 + i * ld + w]
+            for r in range(nc):
+                s = 0.0
+                for i in range(nk):
+                    s += tangent[b, cs0 + r * nk + i] * work[b, y0 + i]
+                work[b, nc_start + r] -= s
+
+        @ti.func
+        def factor(tangent: ti.template(), tangent_map: ti.template(), work: ti.template(),
+                   b) -> ti.i32:
+            status = SOLVE_OK
+            if tangent[b, violation] != 0.0:
+                status = SOLVE_STRUCTURE_VIOLATION
+            for k in range(n_blocks):
+                if status == SOLVE_OK:
+                    status = factor_block(tangent, tangent_map, b, k)
+            if status == SOLVE_OK:
+                status = _dense_lu_factor(tangent, b, d_off, nc, work, piv0)
+            return status
+
+        @ti.func
+        def solve_factored(tangent: ti.template(), tangent_map: ti.template(),
+                           work: ti.template(), b, rhs: ti.template(), x: ti.template()):
+            for p in range(n):
+                work[b, p] = rhs[b, tangent_map[p, _T_INVPERM]]
+            for k in range(n_blocks):
+                solve_block_rhs(tangent, tangent_map, work, b, k)
+            _dense_lu_apply(tangent, b, d_off, nc, work, nc_start, work, piv0)
+            # back out the blocks: x_k = y_k - X_k x_c
+            for i in range(nc_start):
+                s = work[b, i]
+                bs = tangent_map[tangent_map[i, _T_INVPERM], _T_ROWBASE_B]
+                for c in range(nc):
+                    s -= tangent[b, bs + c] * work[b, nc_start + c]
+                work[b, i] = s
+            for p in range(n):
+                x[b, tangent_map[p, _T_INVPERM]] = work[b, p]
 
         @ti.func
         def solve(tangent: ti.template(), tangent_map: ti.template(), work: ti.template(), b,
                   rhs: ti.template(), x: ti.template()) -> ti.i32:
-            status = SOLVE_OK
-            if tangent[b, violation] != 0.0:
-                status = SOLVE_STRUCTURE_VIOLATION
-            for p in range(n):
-                work[b, p] = rhs[b, tangent_map[p, _T_INVPERM]]
-            for k in range(n_blocks):
-                if status == SOLVE_OK:
-                    status = band_factor_and_condense(tangent, tangent_map, work, b, k)
-            if status == SOLVE_OK and nc > 0:
-                status = _dense_lu_solve_inplace(tangent, b, d_off, nc, work, nc_start, work, piv0)
+            status = factor(tangent, tangent_map, work, b)
             if status == SOLVE_OK:
-                # back out the blocks: x_k = y_k - X_k x_c
-                for i in range(nc_start):
-                    s = work[b, i]
-                    bs = tangent_map[tangent_map[i, _T_INVPERM], _T_ROWBASE_B]
-                    for c in range(nc):
-                        s -= tangent[b, bs + c] * work[b, nc_start + c]
-                    work[b, i] = s
-                for p in range(n):
-                    x[b, tangent_map[p, _T_INVPERM]] = work[b, p]
+                solve_factored(tangent, tangent_map, work, b, rhs, x)
             return status
 
+        self.factor = factor
+        self.solve_factored = solve_factored
         self.zero = zero
         self.add = add
         self.solve = solve

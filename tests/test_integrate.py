@@ -444,6 +444,43 @@ def test_taichi_matches_numpy_structured_system(taichi_runtime, linear_solver, n
     _assert_same_result(ref, got, atol=1e-10)
 
 
+@pytest.mark.parametrize("linear_solver", ["structured", "dense"])
+def test_frozen_tangent_is_exact_for_linear_systems(taichi_runtime, linear_solver):
+    # cubic = 0: the synthetic system is linear with constant matrices, so the iteration matrix
+    # factorised once is the exact tangent and modified Newton follows full Newton step by step
+    model = structured_system(2, n_wing_elements=2, n_blade_elements=2, n_blades=3, cubic=0.0)
+    kwargs = dict(solver=GeneralizedAlpha(0.8), times=TimeGrid(0.0, 5e-4, 60),
+                  q0=initial_state(model), qdot0=0.0, newton=TIGHT,
+                  save=SaveAt.dofs(model.n_dofs, [0, 12, 30]))
+    full = integrate(model, **kwargs)
+    frozen_newton = Newton(residual_tol=1e-11, increment_atol=1e-14, increment_rtol=1e-12,
+                           frozen_tangent=True)
+    kwargs["newton"] = frozen_newton
+    for backend in ("numpy", "taichi"):
+        frozen = integrate(model, **kwargs, backend=backend, linear_solver=linear_solver)
+        # same iterates up to round-off of the factorisation (inverse vs LU): 1e-12 of ~1e-2 m
+        np.testing.assert_allclose(frozen.channels, full.channels, rtol=0, atol=1e-12)
+        np.testing.assert_array_equal(frozen.newton_iterations, full.newton_iterations)
+
+
+def test_frozen_tangent_converges_on_duffing_and_matches_numpy(taichi_runtime):
+    model = duffing_model(3, n_cases=2, spread=0.2, k3=200.0)
+    newton = Newton(residual_tol=1e-10, increment_atol=1e-13, increment_rtol=1e-11,
+                    max_iterations=60, frozen_tangent=True)
+    kwargs = dict(solver=GeneralizedAlpha(0.9), times=TimeGrid(0.0, 0.005, 300),
+                  q0=[0.2, 0.1, -0.1], qdot0=0.0)
+    exact = integrate(model, **kwargs, newton=TIGHT)
+    ref = integrate(model, **kwargs, newton=newton)
+    got = integrate(model, **kwargs, newton=newton, backend="taichi", linear_solver="dense")
+    assert set(ref.status_names) == {"ok"}
+    # modified Newton converges linearly: more iterations than full Newton for the same solution
+    assert np.all(ref.newton_iterations > exact.newton_iterations)
+    # both stop at the same tolerances: the solutions agree to ~the increment tolerance times
+    # the contraction factor; 1e-8 on 0.2 m amplitudes
+    np.testing.assert_allclose(ref.channels, exact.channels, rtol=0, atol=1e-8)
+    np.testing.assert_allclose(got.channels, ref.channels, rtol=0, atol=1e-10)
+
+
 # ---------------------------------------------------------------------------------------------
 # batch size, case order, threads
 

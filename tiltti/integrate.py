@@ -126,6 +126,12 @@ class Newton:
     fixed_iterations:
         If set, every step takes exactly this many iterations and no convergence test is made
         (the benchmark setting: 2); only non-finite states and singular tangents are flagged.
+    frozen_tangent:
+        Modified Newton: the iteration matrix is assembled and factorised once, at the first
+        iteration of the run, and reused for every later iteration and step (exact for linear
+        systems with constant matrices, e.g. a model written in multiblade coordinates in axial
+        flow; an approximate tangent otherwise, so iterate to the tolerances). Later assemblies
+        get zero tangent weights, and a model may skip its tangent then.
     """
 
     max_iterations: int = 20
@@ -134,6 +140,7 @@ class Newton:
     increment_atol: float = 1e-12
     increment_rtol: float = 1e-9
     fixed_iterations: int | None = None
+    frozen_tangent: bool = False
 
     def __post_init__(self):
         if self.max_iterations < 1:
@@ -419,6 +426,22 @@ def _solve_batch(matrices: np.ndarray, rhs: np.ndarray) -> tuple[np.ndarray, np.
         return x, singular
 
 
+def _solve_batch_matrix(matrices: np.ndarray, rhs: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    """:func:`_solve_batch` for matrix right-hand sides ``[case, n, m]`` (inverses: identity)."""
+    try:
+        with np.errstate(all="ignore"):
+            return np.linalg.solve(matrices, rhs), np.zeros(len(rhs), bool)
+    except np.linalg.LinAlgError:
+        x = np.zeros(rhs.shape)
+        singular = np.zeros(len(rhs), bool)
+        for b in range(len(rhs)):
+            try:
+                x[b] = np.linalg.solve(matrices[b], rhs[b])
+            except np.linalg.LinAlgError:
+                singular[b] = True
+        return x, singular
+
+
 def _integrate_numpy(model, solver, times, q0, qdot0, newton, save_every, wq, wv):
     """Reference implementation of the scheme, vectorised over cases (module docstring)."""
     n_cases, n = q0.shape
@@ -442,6 +465,8 @@ def _integrate_numpy(model, solver, times, q0, qdot0, newton, save_every, wq, wv
     counters[status != STATUS_OK, 2] = 0
     samples[:, 0] = q @ wq.T + qdot @ wv.T
     max_iterations = newton.fixed_iterations or newton.max_iterations
+    frozen_inverse = np.full((n_cases, n, n), np.nan) if newton.frozen_tangent else None
+    factored = np.zeros(n_cases, bool)
 
     for step in range(times.n_steps):
         active = np.flatnonzero(status == STATUS_OK)
@@ -471,7 +496,20 @@ def _integrate_numpy(model, solver, times, q0, qdot0, newton, save_every, wq, wv
                     (1 - am) * a_new[it] + am * aa[it],
                 )
             bad_r = ~np.all(np.isfinite(r), axis=1)
-            dq, singular = _solve_batch(w_q * k + w_qdot * c + w_qddot * m, -r)
+            if frozen_inverse is None:
+                dq, singular = _solve_batch(w_q * k + w_qdot * c + w_qddot * m, -r)
+            else:
+                cases = active[it]
+                new = ~factored[cases]
+                singular = np.zeros(it.size, bool)
+                if np.any(new):
+                    matrix = (w_q * k + w_qdot * c + w_qddot * m)[new]
+                    eye = np.broadcast_to(np.eye(n), matrix.shape)
+                    inverse, singular_new = _solve_batch_matrix(matrix, eye)
+                    frozen_inverse[cases[new]] = inverse
+                    factored[cases[new][~singular_new]] = True
+                    singular[np.flatnonzero(new)[singular_new]] = True
+                dq = np.einsum("bij,bj->bi", frozen_inverse[cases], -r)
             bad_dq = ~np.all(np.isfinite(dq), axis=1) & ~bad_r & ~singular
             failed[it[bad_r | bad_dq]] = STATUS_NONFINITE
             failed[it[singular & ~bad_r]] = STATUS_SINGULAR
@@ -566,6 +604,7 @@ def _integrate_taichi(model, solver, times, q0, qdot0, newton, save_every, wq, w
     vectors = np.zeros((n_cases, kint.N_VECTORS, n))
     q_mid, qdot_mid, qddot_mid, residual, increment = (np.zeros((n_cases, n)) for _ in range(5))
     tangent = np.zeros((n_cases, storage.storage_size))
+    residual_only_tangent = np.zeros((n_cases, storage.storage_size if newton.frozen_tangent else 1))
     tangent_map = np.ascontiguousarray(storage.table())
     solver_work = np.zeros((n_cases, storage.work_size))
     case_data = np.ascontiguousarray(model.case_data, dtype=np.float64)
@@ -591,14 +630,15 @@ def _integrate_taichi(model, solver, times, q0, qdot0, newton, save_every, wq, w
     iparams[kint.I_SAVE_EVERY] = save_every
     iparams[kint.I_MAX_ITERATIONS] = newton.max_iterations
     iparams[kint.I_FIXED_ITERATIONS] = newton.fixed_iterations or 0
+    iparams[kint.I_FROZEN_TANGENT] = int(newton.frozen_tangent)
     wq, wv = np.ascontiguousarray(wq), np.ascontiguousarray(wv)
     for begin in range(0, times.n_steps, per_launch):
         iparams[kint.I_STEP_BEGIN] = begin
         iparams[kint.I_N_STEPS] = min(per_launch, times.n_steps - begin)
         iparams[kint.I_INITIAL] = 1 if begin == 0 else 0
         kernel(state, vectors, q_mid, qdot_mid, qddot_mid, residual, increment, tangent,
-               tangent_map, solver_work, case_data, shared_data, scratch, status, counters,
-               samples, wq, wv, fparams, iparams)
+               residual_only_tangent, tangent_map, solver_work, case_data, shared_data, scratch,
+               status, counters, samples, wq, wv, fparams, iparams)
     return samples, status, counters[:, :3].astype(np.int64), state
 
 
