@@ -3,7 +3,9 @@
 Numpy reference: :func:`tiltti.coupled.residual` = :func:`tiltti.coupled.structural_residual` -
 :func:`tiltti.coupled.aerodynamic_forces` (same equations, same Gauss rules, same kinematic
 chain); ``tests/test_coupled_taichi.py`` checks parity. Step (1) of the plan in
-docs/coupled_model_design.md: residual only, no tangents. Written per ``shared/design/taichi.md``:
+docs/coupled_model_design.md: residual only, no tangents. The body of the case loop is the
+``@ti.func`` :func:`case_residual`, so stepping kernels can evaluate the residual of a case inside
+their own case loop. Written per ``shared/design/taichi.md``:
 the case loop is the only parallel loop (outermost, ``ti.loop_config(block_dim=1)``), everything
 inside runs serially; no matrix larger than 3 x 9 lives in a ``ti.Matrix``; one launch evaluates
 every case; every input is a ``ti.types.ndarray``, so one compiled kernel serves every shape.
@@ -656,6 +658,116 @@ def rigid_body_force(bodies: ti.template(), b, i, omega, alpha, accel, W, V):
 # ---------------------------------------------------------------------------------------------
 
 
+@ti.func
+def case_residual(b, t, mi, states: ti.template(), params: ti.template(), layout: ti.template(),
+                  joints: ti.template(), bodies: ti.template(), lengths: ti.template(),
+                  sections: ti.template(), dof_map: ti.template(), node_bodies: ti.template(),
+                  wing_damping: ti.template(), gauss_points: ti.template(),
+                  gauss_weights: ti.template(), shape_reference: ti.template(),
+                  aero_points: ti.template(), aero_shape: ti.template(), alpha_grid: ti.template(),
+                  mach_grid: ti.template(), counts: ti.template(), values: ti.template(), parts,
+                  out: ti.template(), thrust: ti.template()):
+    """``out[b] = [structural forces] - [aerodynamic forces]`` of case ``b`` at time ``t`` with
+    packed model ``mi``, and ``thrust[b]``: the body of :func:`coupled_residual_kernel`, callable
+    from other kernels (e.g. a time-stepping kernel, whose case loop then calls it serially).
+    ``states[b]`` is ``(q, q_dot, q_ddot)``; layouts and ``parts`` as the kernel's (module
+    docstring)."""
+    n_blades = layout.shape[1] - N_PARENT - 3
+    n_wing = layout[mi, N_PARENT + n_blades]
+    for i in range(out.shape[1]):
+        out[b, i] = 0.0
+    qp = vec9(0.0)
+    qp_dot = vec9(0.0)
+    qp_ddot = vec9(0.0)
+    for p in ti.static(range(N_PARENT)):
+        index = layout[mi, p]
+        if index >= 0:
+            qp[p] = states[b, 0, index]
+            qp_dot[p] = states[b, 1, index]
+            qp_ddot[p] = states[b, 2, index]
+    ctrl = controls_at(params, mi, t)
+    eye = ti.Matrix.identity(ti.f64, 3)
+    # current link and the stored pylon and spinning-hub frames: rotation, omega, alpha,
+    # v_O, a_O, W, V
+    rot, om, al, vel, acc, W, V = eye, vec3(0.0), vec3(0.0), vec3(0.0), vec3(0.0), mat3x9(0.0), mat3x9(0.0)
+    rot_py, om_py, al_py, vel_py, acc_py, W_py, V_py = rot, om, al, vel, acc, W, V
+    rot_sp, om_sp, al_sp, vel_sp, acc_sp, W_sp, V_sp = rot, om, al, vel, acc, W, V
+    parent_force = vec9(0.0)
+    hub_force = vec3(0.0)  # blade aerodynamic forces, tunnel components
+    with_structure = (parts & PART_STRUCTURE) != 0
+    # step 0: the wing at rest; steps 1..J: the joints, a blade after its last joint
+    for step in range(joints.shape[1] + 1):
+        beam = -1
+        start = 0
+        n_elements = 0
+        if step == 0:
+            beam = 0
+            n_elements = layout[mi, N_PARENT + n_blades + 1]
+        else:
+            j = step - 1
+            kind = ti.cast(joints[mi, j, J_KIND], ti.i32)
+            if kind >= 0:
+                base = ti.cast(joints[mi, j, J_BASE], ti.i32)
+                if base == BASE_PYLON:
+                    rot, om, al, vel, acc, W, V = rot_py, om_py, al_py, vel_py, acc_py, W_py, V_py
+                elif base == BASE_SPIN:
+                    rot, om, al, vel, acc, W, V = rot_sp, om_sp, al_sp, vel_sp, acc_sp, W_sp, V_sp
+                rot, om, al, vel, acc, W, V = joint_step(rot, om, al, vel, acc, W, V, joints,
+                                                         params, mi, j, ctrl, qp, qp_dot,
+                                                         qp_ddot, t)
+                action = ti.cast(joints[mi, j, J_ACTION], ti.i32)
+                if action == ACTION_PYLON:
+                    rot_py, om_py, al_py, vel_py, acc_py, W_py, V_py = rot, om, al, vel, acc, W, V
+                elif action == ACTION_HUB:
+                    rot_sp, om_sp, al_sp, vel_sp, acc_sp, W_sp, V_sp = rot, om, al, vel, acc, W, V
+                if action >= ACTION_PYLON and action <= ACTION_DRIVE and with_structure:
+                    parent_force += rigid_body_force(bodies, mi, action - 1, om, al, acc, W, V)
+                elif action == ACTION_BLADE:
+                    beam = 1
+                    start = layout[mi, N_PARENT + ti.cast(joints[mi, j, J_BLADE], ti.i32)]
+                    n_elements = layout[mi, N_PARENT + n_blades + 2]
+        if beam >= 0:
+            if with_structure:
+                resultant, moment = beam_forces(b, mi, beam, start, n_elements, om, al, acc,
+                                                states, lengths, sections, dof_map,
+                                                node_bodies, gauss_points, gauss_weights,
+                                                shape_reference, out)
+                if beam == 1:
+                    parent_force += V.transpose() @ resultant + W.transpose() @ moment
+            with_loads = (parts & PART_AERO) != 0 and params[mi, P_HAS_AERO] > 0.5
+            if beam == 0:
+                with_loads = with_loads and params[mi, P_WING_LOADS] > 0.5
+            if with_loads:
+                air = vec3(params[mi, P_WING_AIR], params[mi, P_WING_AIR + 1],
+                           params[mi, P_WING_AIR + 2])
+                if beam == 1:
+                    wind = vec3(params[mi, P_WIND], params[mi, P_WIND + 1], params[mi, P_WIND + 2])
+                    shaft = vec3(rot_py[0, 1], rot_py[1, 1], rot_py[2, 1])
+                    air = rot.transpose() @ (wind - params[mi, P_INDUCED] * shaft)
+                f_aero, m_aero = beam_aero_forces(
+                    b, mi, beam, start, n_elements, om, vel, air, states, lengths, dof_map,
+                    aero_points, aero_shape, params, alpha_grid, mach_grid, counts, values, out)
+                if beam == 1:
+                    parent_force -= V.transpose() @ f_aero + W.transpose() @ m_aero
+                    hub_force += rot @ f_aero
+    thrust[b] = hub_force.dot(vec3(rot_py[0, 1], rot_py[1, 1], rot_py[2, 1]))
+    # gimbal spring and damper, parent generalized forces
+    for p in ti.static(range(N_PARENT)):
+        index = layout[mi, p]
+        if index >= 0:
+            extra = 0.0
+            if ti.static(p == 6 or p == 7) and with_structure:
+                extra = (params[mi, P_GIMBAL_STIFFNESS] * qp[p]
+                         + params[mi, P_GIMBAL_DAMPING] * qp_dot[p])
+            out[b, index] += parent_force[p] + extra
+    # wing structural damping
+    for i in range(n_wing if with_structure else 0):
+        acc_d = 0.0
+        for k in range(n_wing):
+            acc_d += wing_damping[mi, i, k] * states[b, 1, k]
+        out[b, i] += acc_d
+
+
 @ti.kernel
 def coupled_residual_kernel(
     states: ti.types.ndarray(dtype=ti.f64, ndim=3),
@@ -689,99 +801,7 @@ def coupled_residual_kernel(
     Layouts: module docstring."""
     ti.loop_config(block_dim=1)
     for b in range(states.shape[0]):
-        mi = model_of_case[b]
-        n_blades = layout.shape[1] - N_PARENT - 3
-        n_wing = layout[mi, N_PARENT + n_blades]
-        t = time[b]
-        for i in range(out.shape[1]):
-            out[b, i] = 0.0
-        qp = vec9(0.0)
-        qp_dot = vec9(0.0)
-        qp_ddot = vec9(0.0)
-        for p in ti.static(range(N_PARENT)):
-            index = layout[mi, p]
-            if index >= 0:
-                qp[p] = states[b, 0, index]
-                qp_dot[p] = states[b, 1, index]
-                qp_ddot[p] = states[b, 2, index]
-        ctrl = controls_at(params, mi, t)
-        eye = ti.Matrix.identity(ti.f64, 3)
-        # current link and the stored pylon and spinning-hub frames: rotation, omega, alpha,
-        # v_O, a_O, W, V
-        rot, om, al, vel, acc, W, V = eye, vec3(0.0), vec3(0.0), vec3(0.0), vec3(0.0), mat3x9(0.0), mat3x9(0.0)
-        rot_py, om_py, al_py, vel_py, acc_py, W_py, V_py = rot, om, al, vel, acc, W, V
-        rot_sp, om_sp, al_sp, vel_sp, acc_sp, W_sp, V_sp = rot, om, al, vel, acc, W, V
-        parent_force = vec9(0.0)
-        hub_force = vec3(0.0)  # blade aerodynamic forces, tunnel components
-        with_structure = (parts & PART_STRUCTURE) != 0
-        # step 0: the wing at rest; steps 1..J: the joints, a blade after its last joint
-        for step in range(joints.shape[1] + 1):
-            beam = -1
-            start = 0
-            n_elements = 0
-            if step == 0:
-                beam = 0
-                n_elements = layout[mi, N_PARENT + n_blades + 1]
-            else:
-                j = step - 1
-                kind = ti.cast(joints[mi, j, J_KIND], ti.i32)
-                if kind >= 0:
-                    base = ti.cast(joints[mi, j, J_BASE], ti.i32)
-                    if base == BASE_PYLON:
-                        rot, om, al, vel, acc, W, V = rot_py, om_py, al_py, vel_py, acc_py, W_py, V_py
-                    elif base == BASE_SPIN:
-                        rot, om, al, vel, acc, W, V = rot_sp, om_sp, al_sp, vel_sp, acc_sp, W_sp, V_sp
-                    rot, om, al, vel, acc, W, V = joint_step(rot, om, al, vel, acc, W, V, joints,
-                                                             params, mi, j, ctrl, qp, qp_dot,
-                                                             qp_ddot, t)
-                    action = ti.cast(joints[mi, j, J_ACTION], ti.i32)
-                    if action == ACTION_PYLON:
-                        rot_py, om_py, al_py, vel_py, acc_py, W_py, V_py = rot, om, al, vel, acc, W, V
-                    elif action == ACTION_HUB:
-                        rot_sp, om_sp, al_sp, vel_sp, acc_sp, W_sp, V_sp = rot, om, al, vel, acc, W, V
-                    if action >= ACTION_PYLON and action <= ACTION_DRIVE and with_structure:
-                        parent_force += rigid_body_force(bodies, mi, action - 1, om, al, acc, W, V)
-                    elif action == ACTION_BLADE:
-                        beam = 1
-                        start = layout[mi, N_PARENT + ti.cast(joints[mi, j, J_BLADE], ti.i32)]
-                        n_elements = layout[mi, N_PARENT + n_blades + 2]
-            if beam >= 0:
-                if with_structure:
-                    resultant, moment = beam_forces(b, mi, beam, start, n_elements, om, al, acc,
-                                                    states, lengths, sections, dof_map,
-                                                    node_bodies, gauss_points, gauss_weights,
-                                                    shape_reference, out)
-                    if beam == 1:
-                        parent_force += V.transpose() @ resultant + W.transpose() @ moment
-                with_loads = (parts & PART_AERO) != 0 and params[mi, P_HAS_AERO] > 0.5
-                if beam == 0:
-                    with_loads = with_loads and params[mi, P_WING_LOADS] > 0.5
-                if with_loads:
-                    air = vec3(params[mi, P_WING_AIR], params[mi, P_WING_AIR + 1],
-                               params[mi, P_WING_AIR + 2])
-                    if beam == 1:
-                        wind = vec3(params[mi, P_WIND], params[mi, P_WIND + 1], params[mi, P_WIND + 2])
-                        shaft = vec3(rot_py[0, 1], rot_py[1, 1], rot_py[2, 1])
-                        air = rot.transpose() @ (wind - params[mi, P_INDUCED] * shaft)
-                    f_aero, m_aero = beam_aero_forces(
-                        b, mi, beam, start, n_elements, om, vel, air, states, lengths, dof_map,
-                        aero_points, aero_shape, params, alpha_grid, mach_grid, counts, values, out)
-                    if beam == 1:
-                        parent_force -= V.transpose() @ f_aero + W.transpose() @ m_aero
-                        hub_force += rot @ f_aero
-        thrust[b] = hub_force.dot(vec3(rot_py[0, 1], rot_py[1, 1], rot_py[2, 1]))
-        # gimbal spring and damper, parent generalized forces
-        for p in ti.static(range(N_PARENT)):
-            index = layout[mi, p]
-            if index >= 0:
-                extra = 0.0
-                if ti.static(p == 6 or p == 7) and with_structure:
-                    extra = (params[mi, P_GIMBAL_STIFFNESS] * qp[p]
-                             + params[mi, P_GIMBAL_DAMPING] * qp_dot[p])
-                out[b, index] += parent_force[p] + extra
-        # wing structural damping
-        for i in range(n_wing if with_structure else 0):
-            acc_d = 0.0
-            for k in range(n_wing):
-                acc_d += wing_damping[mi, i, k] * states[b, 1, k]
-            out[b, i] += acc_d
+        case_residual(b, time[b], model_of_case[b], states, params, layout, joints, bodies, lengths,
+                      sections, dof_map, node_bodies, wing_damping, gauss_points, gauss_weights,
+                      shape_reference, aero_points, aero_shape, alpha_grid, mach_grid, counts,
+                      values, parts, out, thrust)
