@@ -1,0 +1,199 @@
+"""Time stepping of the coupled model (Taichi): generalized-alpha with the constant multiblade
+iteration matrix, many steps per launch, the case loop outermost.
+
+Numpy reference: :func:`tiltti.transient_taichi.step_reference` (the iteration of
+:mod:`tiltti.transient_taichi`'s module docstring, with :func:`tiltti.coupled.residual`);
+``tests/test_transient_taichi.py`` checks parity. Step (3) of the plan in
+docs/coupled_model_design.md. Per step of case ``b``: the constant-acceleration predictor, then
+until ``max |R| <= tolerance[b]`` (or ``max_iterations`` corrections, or a non-finite residual:
+the case is frozen with a status) the residual at the generalized-alpha intermediate point
+(:func:`tiltti.kernels.coupled.case_residual`) and the correction ``dq = -T(psi) S_x^-1
+T(psi)^-1 R``: per blade DOF a 3 x 3 multiblade transform (three blades), one dense
+matrix-vector product with the stored inverse ``S_x^-1`` of the case's packed model.
+
+Arrays (besides those of :mod:`tiltti.kernels.coupled`, same layouts)
+--------------------------------------------------------------------
+``state``        [B, 3, N]  (q, q_dot, q_ddot) at the start; overwritten with each accepted step
+``work``         [B, 3, N]  scratch: the intermediate state the residual is evaluated at
+``trial``        [B, 3, N]  scratch: (q, q_dot, q_ddot) of the step being iterated
+``res``          [B, N]     scratch: the residual
+``scratch``      [B, 2, N]  scratch: the transformed vectors
+``thrust``       [B]        scratch (rotor thrust of the last residual)
+``n_dofs``       [Q] int32  DOF count of each packed model
+``s_inverse``    [Q, N, N]  ``S_x^-1`` of each packed model
+``scheme``       [6]        alpha_m, alpha_f, gamma, beta, dt, t0
+``tolerance``    [B]        residual max-norm tolerance (N or N m)
+``status``       [B] int32  0 ok, 1 non-finite residual, 2 Newton failed (codes of
+                            :mod:`tiltti.kernels.integrate`); a case with status != 0 is skipped
+``counters``     [B, 4] i64 residual evaluations, corrections, most corrections in one step,
+                            failed step (-1: none)
+``channels``     [B, S, 6]  wing-tip w, v, phi, gimbal beta_x, beta_z, rotor speed at sample
+                            ``step + 1`` (sample 0, the initial state, when ``first_step == 0``)
+"""
+
+import math
+
+import taichi as ti
+
+from tiltti.kernels.coupled import N_PARENT, P_AZIMUTH0, P_ROTOR_SPEED, PART_AERO, PART_STRUCTURE, case_residual
+from tiltti.kernels.integrate import STATUS_NEWTON_FAILED, STATUS_NONFINITE, STATUS_OK
+
+# parent slots of the channels: tip w, v, phi, gimbal x, z (layout columns); azimuth
+_CHANNEL_SLOTS = (3, 1, 5, 6, 7)
+_AZIMUTH_SLOT = 8
+
+
+@ti.func
+def _record(b, mi, sample, state: ti.template(), layout: ti.template(), params: ti.template(),
+            channels: ti.template()):
+    for c in ti.static(range(5)):
+        index = layout[mi, _CHANNEL_SLOTS[c]]
+        value = 0.0
+        if index >= 0:
+            value = state[b, 0, index]
+        channels[b, sample, c] = value
+    azimuth = layout[mi, _AZIMUTH_SLOT]
+    speed = params[mi, P_ROTOR_SPEED]
+    if azimuth >= 0:
+        speed = state[b, 1, azimuth]
+    channels[b, sample, 5] = speed
+
+
+@ti.kernel
+def coupled_step_kernel(
+    state: ti.types.ndarray(dtype=ti.f64, ndim=3),
+    work: ti.types.ndarray(dtype=ti.f64, ndim=3),
+    trial: ti.types.ndarray(dtype=ti.f64, ndim=3),
+    res: ti.types.ndarray(dtype=ti.f64, ndim=2),
+    scratch: ti.types.ndarray(dtype=ti.f64, ndim=3),
+    thrust: ti.types.ndarray(dtype=ti.f64, ndim=1),
+    model_of_case: ti.types.ndarray(dtype=ti.i32, ndim=1),
+    n_dofs: ti.types.ndarray(dtype=ti.i32, ndim=1),
+    params: ti.types.ndarray(dtype=ti.f64, ndim=2),
+    layout: ti.types.ndarray(dtype=ti.i32, ndim=2),
+    joints: ti.types.ndarray(dtype=ti.f64, ndim=3),
+    bodies: ti.types.ndarray(dtype=ti.f64, ndim=3),
+    lengths: ti.types.ndarray(dtype=ti.f64, ndim=3),
+    sections: ti.types.ndarray(dtype=ti.f64, ndim=5),
+    dof_map: ti.types.ndarray(dtype=ti.i32, ndim=3),
+    node_bodies: ti.types.ndarray(dtype=ti.f64, ndim=3),
+    wing_damping: ti.types.ndarray(dtype=ti.f64, ndim=3),
+    gauss_points: ti.types.ndarray(dtype=ti.f64, ndim=1),
+    gauss_weights: ti.types.ndarray(dtype=ti.f64, ndim=1),
+    shape_reference: ti.types.ndarray(dtype=ti.f64, ndim=3),
+    aero_points: ti.types.ndarray(dtype=ti.f64, ndim=5),
+    aero_shape: ti.types.ndarray(dtype=ti.f64, ndim=6),
+    alpha_grid: ti.types.ndarray(dtype=ti.f64, ndim=2),
+    mach_grid: ti.types.ndarray(dtype=ti.f64, ndim=2),
+    counts: ti.types.ndarray(dtype=ti.i32, ndim=2),
+    values: ti.types.ndarray(dtype=ti.f64, ndim=3),
+    s_inverse: ti.types.ndarray(dtype=ti.f64, ndim=3),
+    scheme: ti.types.ndarray(dtype=ti.f64, ndim=1),
+    tolerance: ti.types.ndarray(dtype=ti.f64, ndim=1),
+    max_iterations: ti.i32,
+    first_step: ti.i32,
+    n_steps: ti.i32,
+    status: ti.types.ndarray(dtype=ti.i32, ndim=1),
+    counters: ti.types.ndarray(dtype=ti.i64, ndim=2),
+    channels: ti.types.ndarray(dtype=ti.f64, ndim=3),
+):
+    """Advance every case by ``n_steps`` steps from step ``first_step`` (module docstring)."""
+    ti.loop_config(block_dim=1)
+    for b in range(state.shape[0]):
+        mi = model_of_case[b]
+        n = n_dofs[mi]
+        n_blades = layout.shape[1] - N_PARENT - 3
+        start0 = layout[mi, N_PARENT]
+        n_b = layout[mi, N_PARENT + 1] - start0
+        azimuth = layout[mi, _AZIMUTH_SLOT]
+        am, af, gamma, beta, dt, t0 = scheme[0], scheme[1], scheme[2], scheme[3], scheme[4], scheme[5]
+        if first_step == 0 and status[b] == STATUS_OK:
+            _record(b, mi, 0, state, layout, params, channels)
+        for k in range(n_steps):
+            if status[b] == STATUS_OK:
+                step = first_step + k
+                t_mid = t0 + (step + 1.0 - af) * dt
+                for i in range(n):
+                    q, v, a = state[b, 0, i], state[b, 1, i], state[b, 2, i]
+                    trial[b, 0, i] = q + dt * v + 0.5 * dt * dt * a
+                    trial[b, 1, i] = v + dt * a
+                    trial[b, 2, i] = a
+                corrections = 0
+                code = -1
+                while code < 0:
+                    for i in range(n):
+                        work[b, 0, i] = (1.0 - af) * trial[b, 0, i] + af * state[b, 0, i]
+                        work[b, 1, i] = (1.0 - af) * trial[b, 1, i] + af * state[b, 1, i]
+                        work[b, 2, i] = (1.0 - am) * trial[b, 2, i] + am * state[b, 2, i]
+                    case_residual(b, t_mid, mi, work, params, layout, joints, bodies, lengths,
+                                  sections, dof_map, node_bodies, wing_damping, gauss_points,
+                                  gauss_weights, shape_reference, aero_points, aero_shape,
+                                  alpha_grid, mach_grid, counts, values,
+                                  PART_STRUCTURE | PART_AERO, res, thrust)
+                    counters[b, 0] += 1
+                    norm = 0.0
+                    finite = True
+                    for i in range(n):
+                        r = res[b, i]
+                        if r != r or ti.abs(r) > 1e300:
+                            finite = False
+                        norm = ti.max(norm, ti.abs(r))
+                    if not finite:
+                        code = STATUS_NONFINITE
+                    elif norm <= tolerance[b]:
+                        code = STATUS_OK
+                    elif corrections >= max_iterations:
+                        code = STATUS_NEWTON_FAILED
+                    else:
+                        psi = params[mi, P_AZIMUTH0] + params[mi, P_ROTOR_SPEED] * t_mid
+                        if azimuth >= 0:
+                            psi = work[b, 0, azimuth]
+                        # y = T^-1 R (row 0): fixed-frame DOFs copy, blade DOFs to (0, c, s)
+                        for i in range(start0):
+                            scratch[b, 0, i] = res[b, i]
+                        for j in range(n_b):
+                            x0 = 0.0
+                            xc = 0.0
+                            xs = 0.0
+                            for kb in range(n_blades):
+                                angle = psi + 2.0 * math.pi * kb / 3.0
+                                r = res[b, start0 + kb * n_b + j]
+                                x0 += r
+                                xc += r * ti.cos(angle)
+                                xs += r * ti.sin(angle)
+                            scratch[b, 0, start0 + j] = x0 / 3.0
+                            scratch[b, 0, start0 + n_b + j] = 2.0 * xc / 3.0
+                            scratch[b, 0, start0 + 2 * n_b + j] = 2.0 * xs / 3.0
+                        # z = S_x^-1 y (row 1)
+                        for i in range(n):
+                            acc = 0.0
+                            for j in range(n):
+                                acc += s_inverse[mi, i, j] * scratch[b, 0, j]
+                            scratch[b, 1, i] = acc
+                        # dq = -T z into row 0, then the Newmark updates
+                        for i in range(start0):
+                            scratch[b, 0, i] = -scratch[b, 1, i]
+                        for j in range(n_b):
+                            z0 = scratch[b, 1, start0 + j]
+                            zc = scratch[b, 1, start0 + n_b + j]
+                            zs = scratch[b, 1, start0 + 2 * n_b + j]
+                            for kb in range(n_blades):
+                                angle = psi + 2.0 * math.pi * kb / 3.0
+                                scratch[b, 0, start0 + kb * n_b + j] = -(z0 + zc * ti.cos(angle)
+                                                                         + zs * ti.sin(angle))
+                        for i in range(n):
+                            dq = scratch[b, 0, i]
+                            trial[b, 0, i] += dq
+                            trial[b, 1, i] += gamma / (beta * dt) * dq
+                            trial[b, 2, i] += dq / (beta * dt * dt)
+                        corrections += 1
+                counters[b, 1] += corrections
+                counters[b, 2] = ti.max(counters[b, 2], corrections)
+                if code == STATUS_OK:
+                    for i in range(n):
+                        for s in ti.static(range(3)):
+                            state[b, s, i] = trial[b, s, i]
+                    _record(b, mi, step + 1, state, layout, params, channels)
+                else:
+                    status[b] = code
+                    counters[b, 3] = step

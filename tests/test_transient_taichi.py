@@ -1,0 +1,174 @@
+"""Batched trim, linearization and stepping of the coupled model on Taichi (tiltti.transient_taichi)
+against the numpy references (tiltti.coupled.trim_axial, multiblade_linearization and
+tiltti.transient_taichi.step_reference on tiltti.coupled.residual).
+
+Model: the MTR-class baseline reduced to one wing and one blade element (39 DOFs), 100 kt,
+freewheeling: the same physics as the full model, small enough for the numpy references.
+
+Tolerances (measured figures in each test's comments):
+
+* Trim: the Taichi residual agrees with the numpy one to ~1e-14 of its scale; both trims run the
+  same Newton iteration from the same seed to a scaled residual of 1e-9, so the converged states
+  agree far inside the convergence tolerance itself. Checked: DOFs within 1e-9 of the largest
+  DOF, collective within 1e-9 rad, inflow within 1e-9 m/s, thrust within 1e-8 relative.
+* Linearization: central differences with steps ~1e-6 amplify the residual round-off (1e-14 of
+  |R|) by 1/step: each of M_x, C_x, K_x agrees within 1e-9 of its own largest entry.
+* Stepping: the kernel and the numpy reference evaluate the same iteration; their residuals
+  differ by round-off, which can only move the converged state by far less than the residual
+  tolerance allows (1e-6 of the force scale): channels agree within 1e-9 of each channel's own
+  excursion over the run, and both take exactly the same number of corrections.
+"""
+
+from __future__ import annotations
+
+import dataclasses
+import math
+
+import numpy as np
+import pytest
+
+from tiltti.config import builtin_model_path, load_configuration, replaced
+from tiltti.coupled import Controls, SwashplateExcitation, multiblade_linearization, trim_axial
+from tiltti.integrate import GeneralizedAlpha
+from tiltti.tiltrotor import coupled_model, rigid_trim
+from tiltti import transient_taichi as tt
+
+STEPS_PER_REV = 90
+RHO_INF = 0.9
+
+
+def _small(airspeed_kt: float = 100.0):
+    config = load_configuration(builtin_model_path("mtr_baseline"))
+    config = replaced(config, "wing.elements", 1)
+    config = replaced(config, "blade.node_station_m", [])
+    config = replaced(config, "blade.elements", 1)
+    return replaced(config, "flight.airspeed_kt", airspeed_kt)
+
+
+@pytest.fixture(scope="module")
+def condition(taichi_runtime):
+    config = _small()
+    model, operation = coupled_model(config)
+    rigid = rigid_trim(config)
+    seed = float(rigid.collective[0]), float(rigid.induced_velocity[0])
+    trim = tt.trim_axial_batch([model], seed[0], operation.rotor_speed, operation.radius,
+                               inflow_guess=seed[1])
+    return model, operation, seed, trim
+
+
+def _prepared(model, operation, trim, controls):
+    """Packed batch, S_x^-1, initial state and tolerance for B copies of one trimmed model."""
+    n_cases = len(controls)
+    models = [model] * n_cases
+    trims = tt.BatchTrim(*(np.repeat(getattr(trim, f.name)[:1], n_cases, axis=0)
+                           for f in dataclasses.fields(tt.BatchTrim)))
+    batch = tt.pack_trimmed(models, trims, controls)
+    dt = 2.0 * math.pi / operation.rotor_speed / STEPS_PER_REV
+    system = tt.linearize_batch(batch, trims.q, trims.q_dot)
+    s_inverse = tt.iteration_matrix_inverse([model.layout] * n_cases, system,
+                                            GeneralizedAlpha(RHO_INF).tangent_weights(dt))
+    q_ddot = tt.initial_acceleration(batch, system, trims.q, trims.q_dot)
+    tolerance = 1e-6 * tt.force_scale_batch(batch, trims.q, trims.q_dot)
+    return batch, s_inverse, np.stack([trims.q, trims.q_dot, q_ddot], axis=1), dt, tolerance, trims
+
+
+def test_batched_trim_and_linearization_match_the_numpy_reference(condition):
+    model, operation, seed, trim = condition
+    assert trim.converged[0] and trim.residual_norm[0] < 1e-9
+    reference = trim_axial(model, seed[0], operation.rotor_speed, operation.radius,
+                           inflow_guess=seed[1])
+    assert reference.converged
+    n = model.layout.n_dofs
+    # measured: DOFs 5e-16 of the largest, collective 0, inflow 3e-18 m/s, thrust 2e-14 relative
+    np.testing.assert_allclose(trim.q[0, :n], reference.q, rtol=0, atol=1e-9 * np.abs(reference.q).max())
+    assert abs(trim.collective[0] - reference.controls.collective) < 1e-9
+    assert abs(trim.induced_velocity[0] - reference.induced_velocity) < 1e-9
+    assert trim.thrust[0] == pytest.approx(reference.thrust, rel=1e-8)
+    assert trim.iterations[0] == reference.iterations
+
+    trimmed = dataclasses.replace(model, aero=dataclasses.replace(
+        model.aero, induced_velocity=reference.induced_velocity))
+    expected = multiblade_linearization(trimmed, reference, operation.rotor_speed)
+    batch = tt.pack_trimmed([model], trim)
+    system = tt.multiblade_batch([model.layout], tt.linearize_batch(batch, trim.q, trim.q_dot),
+                                 operation.rotor_speed)
+    # measured (reduced 75-DOF model): 8e-15, 2e-18, 4e-15 of each matrix's largest entry
+    for got, want in ((system.mass, expected.mass), (system.damping, expected.damping),
+                      (system.stiffness, expected.stiffness)):
+        np.testing.assert_allclose(got[0], want, rtol=0, atol=1e-9 * np.abs(want).max())
+
+
+def test_stepping_kernel_matches_the_numpy_iteration(condition):
+    model, operation, _, trim = condition
+    revolution = 2.0 * math.pi / operation.rotor_speed
+    excitations = [SwashplateExcitation("cyclic_sin", math.radians(1.0), 6.0, start_s=0.0, cycles=2),
+                   SwashplateExcitation("collective", math.radians(2.0), 9.0,
+                                        start_s=0.1 * revolution, cycles=2)]
+    controls = [Controls(excitation=e) for e in excitations]
+    batch, s_inverse, state0, dt, tolerance, trims = _prepared(model, operation, trim, controls)
+    n_steps = 36
+    got = tt.step_batch(batch, s_inverse, state0, 0.0, dt, n_steps, tolerance, rho_inf=RHO_INF,
+                        steps_per_launch=10)
+    models = [trims.model(model, b) for b in range(len(controls))]
+    full_controls = [dataclasses.replace(c, collective=float(trims.collective[b]))
+                     for b, c in enumerate(controls)]
+    want = tt.step_reference(models, full_controls, s_inverse, state0, 0.0, dt, n_steps, tolerance,
+                             rho_inf=RHO_INF)
+    assert np.all(got.status == 0) and np.all(want.status == 0)
+    np.testing.assert_array_equal(got.corrections, want.corrections)
+    np.testing.assert_array_equal(got.evaluations, want.evaluations)
+    # the excitation moved the model (the comparison is not between two constants), and the
+    # iteration needed more than one correction in some step
+    excursion = np.abs(want.channels - want.channels[:, :1]).max(axis=1)  # [B, channel]
+    assert np.all(excursion[:, :3].max(axis=1) > 1e-7) and np.all(want.max_corrections >= 2)
+    # displacement channels (m, rad) at 1e-9 of the case's largest displacement excursion, the
+    # rotor speed at 1e-9 of its own; measured: at most 2e-18 absolute (1e-11 of the excursion)
+    limit = 1e-9 * np.concatenate([np.repeat(excursion[:, :5].max(axis=1, keepdims=True), 5, 1),
+                                   excursion[:, 5:]], axis=1)
+    np.testing.assert_array_less(np.abs(got.channels - want.channels).max(axis=1), limit)
+
+
+def test_trimmed_unexcited_case_stays_put_and_batches_are_independent(condition):
+    model, operation, _, trim = condition
+    excited = Controls(excitation=SwashplateExcitation("cyclic_sin", math.radians(1.0), 6.0,
+                                                       start_s=0.0, cycles=2))
+    controls = [Controls(), excited, Controls()]
+    batch, s_inverse, state0, dt, tolerance, _ = _prepared(model, operation, trim, controls)
+    n_steps = 2 * STEPS_PER_REV
+    run = tt.step_batch(batch, s_inverse, state0, 0.0, dt, n_steps, tolerance, rho_inf=RHO_INF)
+    assert np.all(run.status == 0)
+    drift = np.abs(run.channels[0] - run.channels[0, :1]).max(axis=0)
+    moved = np.abs(run.channels[1] - run.channels[1, :1]).max(axis=0)
+    # trim residual 1e-9 of the scale: the unexcited case moves less than 1e-4 of the
+    # excursion the 1 deg excitation produces on every wing-tip and gimbal channel (measured
+    # 1e-7 .. 1e-6), its rotor speed by less than 1e-6 rad/s, and it needs one correction at most
+    assert np.all(drift[:5] < 1e-4 * moved[:5])
+    assert drift[5] < 1e-6
+    assert run.max_corrections[0] <= 1
+    np.testing.assert_array_equal(run.channels[0], run.channels[2])
+    # one case alone, and the batch reversed: bit-identical channels
+    alone = tt.step_batch(batch, s_inverse, state0[1:2], 0.0, dt, n_steps, tolerance[1:2],
+                          rho_inf=RHO_INF, models=np.array([1]))
+    np.testing.assert_array_equal(alone.channels[0], run.channels[1])
+    order = np.array([2, 1, 0])
+    reverse = tt.step_batch(batch, s_inverse, state0[order], 0.0, dt, n_steps, tolerance[order],
+                            rho_inf=RHO_INF, models=order)
+    np.testing.assert_array_equal(reverse.channels, run.channels[order])
+    np.testing.assert_array_equal(reverse.evaluations, run.evaluations[order])
+
+
+def test_a_case_that_cannot_converge_is_frozen_with_its_status(condition):
+    model, operation, _, trim = condition
+    controls = [Controls(excitation=SwashplateExcitation("collective", math.radians(2.0), 9.0,
+                                                         start_s=0.0, cycles=2)), Controls()]
+    batch, s_inverse, state0, dt, tolerance, _ = _prepared(model, operation, trim, controls)
+    tolerance = tolerance.copy()
+    tolerance[0] = 0.0  # unreachable (round-off alone leaves |R| > 0): fails in the first step
+    run = tt.step_batch(batch, s_inverse, state0, 0.0, dt, 20, tolerance, max_iterations=3,
+                        rho_inf=RHO_INF)
+    assert run.status_names() == ["newton-failed", "ok"]
+    assert run.failed_step[0] == 0 and run.failed_step[1] == -1
+    assert run.max_corrections[0] == 3
+    # frozen at its last accepted state (the initial one); no samples after the failure
+    np.testing.assert_array_equal(run.state[0], state0[0])
+    assert np.all(np.isnan(run.channels[0, 1:])) and np.all(np.isfinite(run.channels[1]))

@@ -1,0 +1,631 @@
+"""Batched trim, linearization and time stepping of the coupled model on the Taichi residual.
+
+Steps (2) and (3) of the plan in docs/coupled_model_design.md ("Newton iteration matrix:
+constant in multiblade coordinates" and the Taichi layout):
+
+* :func:`trim_axial_batch`: the freewheeling (or constant-speed) trim in axial flow of
+  :func:`tiltti.coupled.trim_axial`, the same Newton iteration (unknowns: every DOF but the
+  azimuth, the uniform inflow and, freewheeling, the collective; equations: the residual rows and
+  momentum theory; forward-difference Jacobian, chord method while the residual at least halves,
+  collective step limit) for B cases at once. Every residual, and every Jacobian column, is one
+  "case" of :meth:`tiltti.coupled_taichi.CoupledBatch.residual`; all columns of all cases go in
+  one launch (chunked by :data:`MAX_ROWS_PER_LAUNCH`).
+* :func:`linearize_batch`: the central-difference ``M, C, K`` of :func:`tiltti.coupled.linearize`
+  (same steps), columns as extra cases; :func:`multiblade_batch` the multiblade matrices of
+  :func:`tiltti.coupled.multiblade_linearization`; :func:`iteration_matrix_inverse` the constant
+  generalized-alpha iteration matrix ``S_x = T^-1 (w_q K + w_v C + w_a M) T`` seen in multiblade
+  coordinates, inverted once per case (a dense inverse: the back-substitution in the stepping
+  kernel is then one matrix-vector product, ``2 n^2`` flops like two triangular solves).
+* :func:`step_batch` (Taichi, :mod:`tiltti.kernels.coupled_step`) and :func:`step_reference`
+  (numpy, :func:`tiltti.coupled.residual`): generalized-alpha with the Newton correction
+  ``dq = -T(psi) S_x^-1 T(psi)^-1 R`` (:data:`ITERATION` below).
+
+The Newton iteration of one step (both backends, :data:`ITERATION`)
+-------------------------------------------------------------------
+Predictor ``a = a_n, v = v_n + dt a_n, q = q_n + dt v_n + dt^2 a_n / 2``; then repeat: evaluate
+``R`` at the generalized-alpha intermediate point ``((1-af) q + af q_n, (1-af) v + af v_n,
+(1-am) a + am a_n, t_n + (1-af) dt)``; if ``max |R| <= tolerance`` the step is accepted; if ``R``
+is not finite the case is frozen with status non-finite; if ``max_iterations`` corrections have
+been made it is frozen with status newton-failed; otherwise ``dq = -T S_x^-1 T^-1 R`` with ``psi``
+the azimuth of the intermediate state (freewheeling) or ``psi0 + Omega t`` (constant speed),
+``q += dq, v += gamma/(beta dt) dq, a += dq/(beta dt^2)``.
+"""
+
+from __future__ import annotations
+
+import dataclasses
+import math
+from dataclasses import dataclass
+from typing import Sequence
+
+import numpy as np
+
+from tiltti.coupled import (
+    GIMBAL_X,
+    GIMBAL_Z,
+    TIP_PHI,
+    TIP_V,
+    TIP_W,
+    Controls,
+    CoupledLayout,
+    CoupledModel,
+    multiblade_transform,
+    residual,
+)
+from tiltti.coupled_taichi import CoupledBatch
+from tiltti.integrate import STATUS_NAMES, GeneralizedAlpha
+
+#: Recorded channels, in order (as :data:`tiltti.transient.CHANNELS`): wing-tip w (m), v (m),
+#: phi (rad) in the wing frame; gimbal tilts beta_x, beta_z (rad); rotor speed psi_dot (rad/s).
+CHANNELS = ("beam_w", "chord_v", "torsion_phi", "gimbal_x", "gimbal_z", "rotor_speed")
+#: Largest number of residual rows (cases) per launch of the residual kernel (memory bound).
+MAX_ROWS_PER_LAUNCH = 4096
+#: Arrays of a packed :class:`CoupledBatch` that have one row per packed model.
+_PER_MODEL = ("params", "layout", "joints", "bodies", "lengths", "sections", "node_bodies",
+              "wing_damping", "aero_points", "aero_shape")
+
+
+# ---------------------------------------------------------------------------------------------
+# Residual evaluation in chunks
+# ---------------------------------------------------------------------------------------------
+
+
+def _evaluate(batch: CoupledBatch, q, q_dot, q_ddot, time, models) -> tuple[np.ndarray, np.ndarray]:
+    """Residual ``[R, N]`` and rotor thrust ``[R]`` of R state rows (model ``models[r]``), in
+    launches of at most :data:`MAX_ROWS_PER_LAUNCH` rows."""
+    rows = q.shape[0]
+    time = np.broadcast_to(np.asarray(time, dtype=float), (rows,))
+    out, thrust = np.empty_like(q), np.empty(rows)
+    for s in range(0, rows, MAX_ROWS_PER_LAUNCH):
+        c = slice(s, min(rows, s + MAX_ROWS_PER_LAUNCH))
+        out[c], thrust[c] = batch._evaluate(q[c], q_dot[c], q_ddot[c], time[c], models[c],
+                                            structure=True, aero=True)
+    return out, thrust
+
+
+def _replicated(batch: CoupledBatch, copies: int) -> CoupledBatch:
+    """The batch with every packed model repeated ``copies`` times (model ``m`` -> rows
+    ``copies m .. copies m + copies - 1``), so that copies can take different parameters."""
+    arrays = {k: (np.repeat(v, copies, axis=0) if k in _PER_MODEL else v)
+              for k, v in batch.arrays.items()}
+    return CoupledBatch(n_dofs=np.repeat(batch.n_dofs, copies), arrays=arrays)
+
+
+# ---------------------------------------------------------------------------------------------
+# Trim
+# ---------------------------------------------------------------------------------------------
+
+
+@dataclass(frozen=True)
+class BatchTrim:
+    """Trims of B cases (:class:`tiltti.coupled.CoupledTrim` per case, as arrays).
+
+    Attributes
+    ----------
+    q, q_dot:
+        ``[B, max n]`` reference states at ``time = 0`` (``psi = 0``), zero past each case's n.
+    collective, induced_velocity, thrust:
+        ``[B]`` rad, m/s, N.
+    converged, iterations, residual_norm:
+        ``[B]`` Newton status (scaled max-norm of the equations).
+    """
+
+    q: np.ndarray
+    q_dot: np.ndarray
+    collective: np.ndarray
+    induced_velocity: np.ndarray
+    thrust: np.ndarray
+    converged: np.ndarray
+    iterations: np.ndarray
+    residual_norm: np.ndarray
+
+    def controls(self, b: int) -> Controls:
+        """The trimmed controls of case ``b``."""
+        return Controls(collective=float(self.collective[b]))
+
+    def model(self, model: CoupledModel, b: int) -> CoupledModel:
+        """``model`` (case ``b``'s) with the trimmed induced velocity."""
+        return dataclasses.replace(model, aero=dataclasses.replace(
+            model.aero, induced_velocity=float(self.induced_velocity[b])))
+
+
+def trim_axial_batch(
+    models: Sequence[CoupledModel],
+    collective_guess,
+    rotor_speed,
+    rotor_radius,
+    tolerance: float = 1e-9,
+    max_iterations: int = 25,
+    inflow_guess=None,
+    max_collective_step: float = 0.05,
+) -> BatchTrim:
+    """:func:`tiltti.coupled.trim_axial` of B models at once on the Taichi residual.
+
+    Parameters
+    ----------
+    models:
+        B coupled models with aerodynamics (a batch of :meth:`CoupledBatch.pack`).
+    collective_guess, rotor_speed, rotor_radius, inflow_guess:
+        Scalars or ``[B]`` (rad, rad/s, m, m/s); ``inflow_guess`` ``None``: each model's own
+        ``aero.induced_velocity``.
+    tolerance, max_iterations, max_collective_step:
+        As :func:`tiltti.coupled.trim_axial` (scaled residual max-norm, iteration limit, rad).
+
+    Returns
+    -------
+    BatchTrim
+    """
+    models = list(models)
+    n_cases = len(models)
+    if any(m.aero is None for m in models):
+        raise ValueError("trim_axial_batch: every model needs aerodynamics")
+    per_case = lambda v: np.broadcast_to(np.asarray(v, dtype=float), (n_cases,)).copy()  # noqa: E731
+    collective0, speed, radius = per_case(collective_guess), per_case(rotor_speed), per_case(rotor_radius)
+    inflow0 = (np.array([m.aero.induced_velocity for m in models]) if inflow_guess is None
+               else per_case(inflow_guess))
+    layouts = [m.layout for m in models]
+    free = np.array([m.structure.freewheeling for m in models])
+    base = CoupledBatch.pack(models, [Controls(collective=float(c)) for c in collective0])
+    # model 3b: the state's parameters; 3b+1: inflow stepped; 3b+2: collective stepped
+    batch = _replicated(base, 3)
+    from tiltti.kernels import coupled as kc
+
+    params = batch.arrays["params"]
+    width = int(base.n_dofs.max())
+    keep = [np.array([i for i in range(lay.n_dofs) if i != lay.azimuth]) for lay in layouts]
+    n_x = [k.size + (2 if f else 1) for k, f in zip(keep, free)]
+    area = math.pi * radius**2
+    density = np.array([m.aero.density for m in models])
+    airspeed = np.array([m.aero.airspeed for m in models])
+    q_dot = np.zeros((n_cases, width))
+    for b, lay in enumerate(layouts):
+        if free[b]:
+            q_dot[b, lay.azimuth] = speed[b]
+
+    def unpack(b, x):
+        q = np.zeros(width)
+        q[keep[b]] = x[: keep[b].size]
+        return q, x[keep[b].size], (x[keep[b].size + 1] if free[b] else collective0[b])
+
+    def equations(cases, xs, with_jacobian):
+        """f of every case in ``cases`` at ``xs`` and, for ``with_jacobian`` cases, the
+        forward-difference Jacobian (one launch)."""
+        q_rows, qd_rows, model_rows, owner, column, steps = [], [], [], [], [], []
+        for b, x, jac in zip(cases, xs, with_jacobian):
+            q, inflow, collective = unpack(b, x)
+            params[3 * b:3 * b + 3, kc.P_INDUCED] = inflow
+            params[3 * b:3 * b + 3, kc.P_CONTROLS] = collective
+            params[3 * b + 1, kc.P_INDUCED] = inflow + 1e-7 * (1.0 + abs(inflow))
+            params[3 * b + 2, kc.P_CONTROLS] = collective + 1e-7 * (1.0 + abs(collective))
+            for j in range(-1, n_x[b] if jac else 0):
+                trial = q.copy()
+                model = 3 * b
+                step = 1e-7 * (1.0 + abs(x[j])) if j >= 0 else 0.0
+                if 0 <= j < keep[b].size:
+                    trial[keep[b][j]] += step
+                elif j == keep[b].size:
+                    model = 3 * b + 1
+                elif j > keep[b].size:
+                    model = 3 * b + 2
+                q_rows.append(trial)
+                qd_rows.append(q_dot[b])
+                model_rows.append(model)
+                owner.append(b)
+                column.append(j)
+                steps.append(step)
+        q_rows = np.array(q_rows)
+        out, thrust = _evaluate(batch, q_rows, np.array(qd_rows), np.zeros_like(q_rows), 0.0,
+                                np.array(model_rows))
+        results = {}
+        r = 0
+        for b, x, jac in zip(cases, xs, with_jacobian):
+            n = layouts[b].n_dofs
+            count = 1 + (n_x[b] if jac else 0)
+            inflows = np.where(np.array(column[r:r + count]) == keep[b].size,
+                               x[keep[b].size] + np.array(steps[r:r + count]), x[keep[b].size])
+            momentum = 2.0 * density[b] * area[b] * inflows * np.abs(airspeed[b] + inflows)
+            f_all = np.concatenate([out[r:r + count, :n], (thrust[r:r + count] - momentum)[:, None]], 1)
+            f = f_all[0]
+            jacobian = ((f_all[1:] - f) / np.array(steps[r + 1:r + count])[:, None]).T if jac else None
+            results[b] = (f, jacobian)
+            r += count
+        return results
+
+    x = []
+    for b in range(n_cases):
+        xb = np.zeros(n_x[b])
+        xb[keep[b].size] = inflow0[b]
+        if free[b]:
+            xb[keep[b].size + 1] = collective0[b]
+        x.append(xb)
+    first = equations(range(n_cases), x, [True] * n_cases)
+    f = [first[b][0] for b in range(n_cases)]
+    jac = [first[b][1] for b in range(n_cases)]
+    scale = []
+    for b in range(n_cases):
+        s = np.full(f[b].size, max(np.abs(f[b][:-1]).max(), 1e-12))
+        s[-1] = max(abs(f[b][-1]), density[b] * area[b] * (airspeed[b] + 1.0) ** 2)
+        scale.append(s)
+    norm = np.array([np.max(np.abs(f[b] / scale[b])) for b in range(n_cases)])
+    converged = np.zeros(n_cases, bool)
+    iterations = np.zeros(n_cases, int)
+    active = list(range(n_cases))
+    for iteration in range(1, max_iterations + 1):
+        if not active:
+            break
+        for b in active:
+            delta = np.linalg.solve(jac[b] / scale[b][:, None], -f[b] / scale[b])
+            if free[b] and abs(delta[-1]) > max_collective_step:
+                delta *= max_collective_step / abs(delta[-1])
+            x[b] = x[b] + delta
+            iterations[b] = iteration
+        # the base residual first; Jacobians only where the residual did not halve
+        fresh = equations(active, [x[b] for b in active], [False] * len(active))
+        refresh = []
+        for b in active:
+            f[b] = fresh[b][0]
+            new_norm = np.max(np.abs(f[b] / scale[b]))
+            if new_norm < tolerance:
+                converged[b] = True
+            elif new_norm > 0.5 * norm[b]:
+                refresh.append(b)
+            norm[b] = new_norm
+        if refresh:
+            jacobians = equations(refresh, [x[b] for b in refresh], [True] * len(refresh))
+            for b in refresh:
+                jac[b] = jacobians[b][1]
+        active = [b for b in active if not converged[b]]
+    q = np.zeros((n_cases, width))
+    inflow, collective = np.zeros(n_cases), np.zeros(n_cases)
+    for b in range(n_cases):
+        q[b], inflow[b], collective[b] = unpack(b, x[b])
+    # thrust at the trim: f[-1] + momentum
+    thrust = np.array([f[b][-1] + 2.0 * density[b] * area[b] * inflow[b] * abs(airspeed[b] + inflow[b])
+                       for b in range(n_cases)])
+    return BatchTrim(q=q, q_dot=q_dot, collective=collective, induced_velocity=inflow, thrust=thrust,
+                     converged=converged, iterations=iterations, residual_norm=norm)
+
+
+def pack_trimmed(models: Sequence[CoupledModel], trim: BatchTrim,
+                 controls: Sequence[Controls] | None = None) -> CoupledBatch:
+    """Pack the models with their trimmed inflow and controls (the trimmed collective plus, from
+    ``controls`` if given, cyclic and excitation: its ``collective`` is replaced)."""
+    models = list(models)
+    trimmed = [trim.model(m, b) for b, m in enumerate(models)]
+    if controls is None:
+        controls = [trim.controls(b) for b in range(len(models))]
+    else:
+        controls = [dataclasses.replace(c, collective=float(trim.collective[b]))
+                    for b, c in enumerate(controls)]
+    return CoupledBatch.pack(trimmed, controls)
+
+
+# ---------------------------------------------------------------------------------------------
+# Linearization, multiblade coordinates, the iteration matrix
+# ---------------------------------------------------------------------------------------------
+
+
+@dataclass(frozen=True)
+class BatchLinearization:
+    """``M dq'' + C dq' + K dq = 0`` of B cases, ``[B, N, N]`` each (zero past each case's n)."""
+
+    mass: np.ndarray
+    damping: np.ndarray
+    stiffness: np.ndarray
+
+
+def linearize_batch(batch: CoupledBatch, q, q_dot, q_ddot=None, time: float = 0.0, models=None,
+                    position_step: float = 1e-6, rate_step: float = 1e-5) -> BatchLinearization:
+    """Jacobians of the residual by central differences, every column of every case in one
+    batch of launches (:func:`tiltti.coupled.linearize`: the same steps
+    ``position_step (1 + |q_j|)``, ``rate_step (1 + |q_dot_j|)`` and a unit forward step in
+    ``q_ddot``, where the residual is affine).
+
+    Parameters
+    ----------
+    batch:
+        Packed models (with the trimmed inflow and controls, :func:`pack_trimmed`).
+    q, q_dot, q_ddot:
+        ``[B, N]`` reference states (``q_ddot`` default zero).
+    time:
+        s.
+    models:
+        ``[B]`` packed model of each state row (default: row ``b`` is model ``b``).
+    """
+    q = np.asarray(q, dtype=float)
+    q_dot = np.asarray(q_dot, dtype=float)
+    q_ddot = np.zeros_like(q) if q_ddot is None else np.asarray(q_ddot, dtype=float)
+    n_cases, width = q.shape
+    models = batch._model_of_case(models, n_cases)
+    n = batch.n_dofs[models]
+    rows = [[], [], []]
+    model_rows, owner, slot, column, steps = [], [], [], [], []
+    base = [q, q_dot, q_ddot]
+    for b in range(n_cases):
+        entries = [(-1, -1, 0.0)]
+        for j in range(n[b]):
+            for s, h in ((0, position_step), (1, rate_step)):
+                step = h * (1.0 + abs(base[s][b, j]))
+                entries += [(s, j, step), (s, j, -step)]
+            entries.append((2, j, 1.0))
+        for s, j, step in entries:
+            for k in range(3):
+                v = base[k][b].copy()
+                if k == s:
+                    v[j] += step
+                rows[k].append(v)
+            model_rows.append(models[b])
+            owner.append(b)
+            slot.append(s)
+            column.append(j)
+            steps.append(step)
+    out, _ = _evaluate(batch, *(np.array(r) for r in rows), time, np.array(model_rows))
+    mats = np.zeros((3, n_cases, width, width))
+    owner, slot, column, steps = map(np.array, (owner, slot, column, steps))
+    reference = out[slot == -1]  # one per case, in case order
+    for s in range(3):
+        pick = slot == s
+        o, j, h, r = owner[pick], column[pick], steps[pick], out[pick]
+        if s == 2:
+            mats[2, o, :, j] = r - reference[o]
+            continue
+        plus, minus = h > 0, h < 0
+        mats[s, o[plus], :, j[plus]] = (r[plus] - r[minus]) / (2.0 * h[plus][:, None])
+    return BatchLinearization(mass=mats[2], damping=mats[1], stiffness=mats[0])
+
+
+def _transforms(layout: CoupledLayout, width: int, rotor_speed: float, azimuth: float = 0.0):
+    """``T, T_dot, T_ddot`` of :func:`tiltti.coupled.multiblade_transform` padded to ``width``
+    (identity past the case's n)."""
+    out = [np.eye(width), np.zeros((width, width)), np.zeros((width, width))]
+    n = layout.n_dofs
+    for k, m in enumerate(multiblade_transform(layout, azimuth, rotor_speed)):
+        out[k][:n, :n] = m
+    return out
+
+
+def multiblade_batch(layouts: Sequence[CoupledLayout], system: BatchLinearization,
+                     rotor_speed) -> BatchLinearization:
+    """:func:`tiltti.coupled.multiblade_linearization` of a batch linearized at ``psi = 0``:
+    ``M_x = T^-1 M T``, ``C_x = T^-1 (2 M T' + C T)``, ``K_x = T^-1 (M T'' + C T' + K T)``."""
+    width = system.mass.shape[1]
+    speed = np.broadcast_to(np.asarray(rotor_speed, dtype=float), (len(layouts),))
+    out = [np.zeros_like(system.mass) for _ in range(3)]
+    for b, layout in enumerate(layouts):
+        T, T_dot, T_ddot = _transforms(layout, width, float(speed[b]))
+        T_inv = np.linalg.inv(T)
+        m, c, k = system.mass[b], system.damping[b], system.stiffness[b]
+        out[0][b] = T_inv @ m @ T
+        out[1][b] = T_inv @ (2.0 * m @ T_dot + c @ T)
+        out[2][b] = T_inv @ (m @ T_ddot + c @ T_dot + k @ T)
+    return BatchLinearization(mass=out[0], damping=out[1], stiffness=out[2])
+
+
+def iteration_matrix_inverse(layouts: Sequence[CoupledLayout], system: BatchLinearization,
+                             weights: tuple[float, float, float]) -> np.ndarray:
+    """``S_x^-1`` ``[B, N, N]``: the generalized-alpha iteration matrix in multiblade coordinates.
+
+    ``S_x = T^-1 (w_q K + w_v C + w_a M) T`` with the blade-coordinate linearization at
+    ``psi = 0`` and ``T = T(0)``; equal to ``w_q T^-1 K T + w_v T^-1 C T + w_a T^-1 M T``, which
+    the design doc shows constant in axial flow. Padding past a case's n is the identity.
+    ``weights``: :meth:`tiltti.integrate.GeneralizedAlpha.tangent_weights`.
+    """
+    w_q, w_v, w_a = weights
+    width = system.mass.shape[1]
+    matrices = np.empty_like(system.mass)
+    for b, layout in enumerate(layouts):
+        n = layout.n_dofs
+        T = _transforms(layout, width, 0.0)[0]
+        s = w_q * system.stiffness[b] + w_v * system.damping[b] + w_a * system.mass[b]
+        s[n:, n:] = np.eye(width - n)
+        matrices[b] = np.linalg.solve(T, s @ T)
+    return np.linalg.inv(matrices)
+
+
+# ---------------------------------------------------------------------------------------------
+# Stepping: numpy reference and the Taichi kernel
+# ---------------------------------------------------------------------------------------------
+
+
+@dataclass(frozen=True)
+class StepResult:
+    """B cases stepped ``n_steps`` times.
+
+    Attributes
+    ----------
+    state:
+        ``[B, 3, N]`` final ``(q, q_dot, q_ddot)`` (the last accepted step of a frozen case).
+    channels:
+        ``[B, n_steps + 1, 6]`` :data:`CHANNELS` at every step (sample 0: the initial state;
+        NaN after a case failed).
+    status:
+        ``[B]`` codes of :data:`tiltti.integrate.STATUS_NAMES`.
+    evaluations, corrections, max_corrections, failed_step:
+        ``[B]`` residual evaluations, Newton corrections, most corrections in one step, step that
+        failed (-1: none).
+    """
+
+    state: np.ndarray
+    channels: np.ndarray
+    status: np.ndarray
+    evaluations: np.ndarray
+    corrections: np.ndarray
+    max_corrections: np.ndarray
+    failed_step: np.ndarray
+
+    def status_names(self) -> list[str]:
+        return [STATUS_NAMES[int(s)] for s in self.status]
+
+
+def _channel_values(layout: CoupledLayout, q, q_dot, rotor_speed: float) -> np.ndarray:
+    out = np.zeros(len(CHANNELS))
+    for c, slot in enumerate((TIP_W, TIP_V, TIP_PHI, GIMBAL_X, GIMBAL_Z)):
+        index = layout.parent[slot]
+        out[c] = q[index] if index >= 0 else 0.0
+    out[5] = q_dot[layout.azimuth] if layout.azimuth >= 0 else rotor_speed
+    return out
+
+
+def _t_inverse_apply(layout: CoupledLayout, psi: float, r: np.ndarray) -> np.ndarray:
+    """``T(psi)^-1 r`` by a dense solve with :func:`tiltti.coupled.multiblade_transform`."""
+    T = multiblade_transform(layout, psi, 0.0)[0]
+    return np.linalg.solve(T, r)
+
+
+def step_reference(models: Sequence[CoupledModel], controls: Sequence[Controls], s_inverse,
+                   state0, t0: float, dt: float, n_steps: int, tolerance,
+                   max_iterations: int = 10, rho_inf: float = 0.9) -> StepResult:
+    """Numpy reference of :func:`step_batch` (the iteration of the module docstring) with
+    :func:`tiltti.coupled.residual`, one case after the other.
+
+    Parameters
+    ----------
+    models, controls:
+        B coupled models (trimmed inflow) and their controls (with any excitation).
+    s_inverse:
+        ``[B, N, N]`` from :func:`iteration_matrix_inverse` (same ``dt`` and ``rho_inf``).
+    state0:
+        ``[B, 3, N]`` initial ``(q, q_dot, q_ddot)``.
+    t0, dt, n_steps:
+        Time grid.
+    tolerance:
+        Residual max-norm tolerance, scalar or ``[B]`` (N or N m).
+    max_iterations, rho_inf:
+        Corrections allowed per step; generalized-alpha spectral radius.
+    """
+    scheme = GeneralizedAlpha(rho_inf)
+    am, af, gamma, beta = scheme.alpha_m, scheme.alpha_f, scheme.gamma, scheme.beta
+    n_cases = len(models)
+    tolerance = np.broadcast_to(np.asarray(tolerance, dtype=float), (n_cases,))
+    state = np.array(state0, dtype=float)
+    channels = np.full((n_cases, n_steps + 1, len(CHANNELS)), np.nan)
+    status = np.zeros(n_cases, dtype=np.int32)
+    counters = np.zeros((n_cases, 3), dtype=np.int64)
+    failed_step = np.full(n_cases, -1)
+    for b, (model, ctrl) in enumerate(zip(models, controls)):
+        layout = model.layout
+        n = layout.n_dofs
+        speed = model.structure.rotor_speed
+        q, v, a = (state[b, k, :n].copy() for k in range(3))
+        channels[b, 0] = _channel_values(layout, q, v, speed)
+        for step in range(n_steps):
+            t_mid = t0 + (step + 1.0 - af) * dt
+            a_new, v_new, q_new = a.copy(), v + dt * a, q + dt * v + 0.5 * dt * dt * a
+            corrections = 0
+            code = 0
+            while True:
+                qm = (1 - af) * q_new + af * q
+                r = residual(model, ctrl, qm, (1 - af) * v_new + af * v,
+                             (1 - am) * a_new + am * a, t_mid)
+                counters[b, 0] += 1
+                norm = np.max(np.abs(r))
+                if not np.isfinite(norm):
+                    code = 1
+                    break
+                if norm <= tolerance[b]:
+                    break
+                if corrections >= max_iterations:
+                    code = 2
+                    break
+                psi = qm[layout.azimuth] if layout.azimuth >= 0 else speed * t_mid
+                y = _t_inverse_apply(layout, psi, r)
+                dq = -(multiblade_transform(layout, psi, 0.0)[0] @ (s_inverse[b, :n, :n] @ y))
+                q_new += dq
+                v_new += gamma / (beta * dt) * dq
+                a_new += dq / (beta * dt * dt)
+                corrections += 1
+            counters[b, 1] += corrections
+            counters[b, 2] = max(counters[b, 2], corrections)
+            if code:
+                status[b], failed_step[b] = code, step
+                break
+            q, v, a = q_new, v_new, a_new
+            channels[b, step + 1] = _channel_values(layout, q, v, speed)
+        state[b, :, :n] = q, v, a
+    return StepResult(state=state, channels=channels, status=status, evaluations=counters[:, 0],
+                      corrections=counters[:, 1], max_corrections=counters[:, 2],
+                      failed_step=failed_step)
+
+
+def step_batch(batch: CoupledBatch, s_inverse, state0, t0: float, dt: float, n_steps: int,
+               tolerance, max_iterations: int = 10, rho_inf: float = 0.9, models=None,
+               steps_per_launch: int | None = None) -> StepResult:
+    """Step B cases on the Taichi kernel :func:`tiltti.kernels.coupled_step.coupled_step_kernel`.
+
+    Parameters
+    ----------
+    batch:
+        Packed models (trimmed inflow; controls with any excitation, :func:`pack_trimmed`).
+    s_inverse:
+        ``[Q, N, N]`` per packed model (:func:`iteration_matrix_inverse`).
+    state0:
+        ``[B, 3, N]`` initial ``(q, q_dot, q_ddot)``.
+    t0, dt, n_steps, tolerance, max_iterations, rho_inf:
+        As :func:`step_reference` (which is the numpy reference of this iteration).
+    models:
+        ``[B]`` packed model of each case (default: case ``b`` -> model ``b``).
+    steps_per_launch:
+        Steps per kernel launch (default: all).
+    """
+    from tiltti.kernels.beam import compile_without_advanced_optimization
+    from tiltti.kernels.coupled_step import coupled_step_kernel
+    from tiltti.runtime import ensure_taichi
+
+    ensure_taichi()
+    state = np.ascontiguousarray(state0, dtype=np.float64).copy()
+    n_cases, _, width = state.shape
+    models = batch._model_of_case(models, n_cases)
+    if width != int(batch.n_dofs.max()):
+        raise ValueError(f"state0: width {width} must be {int(batch.n_dofs.max())}")
+    scheme = GeneralizedAlpha(rho_inf)
+    coefficients = np.array([scheme.alpha_m, scheme.alpha_f, scheme.gamma, scheme.beta, dt, t0])
+    tolerance = np.ascontiguousarray(np.broadcast_to(np.asarray(tolerance, dtype=float), (n_cases,)))
+    s_inverse = np.ascontiguousarray(s_inverse, dtype=np.float64)
+    n_dofs = np.ascontiguousarray(batch.n_dofs, dtype=np.int32)
+    channels = np.full((n_cases, n_steps + 1, len(CHANNELS)), np.nan)
+    status = np.zeros(n_cases, dtype=np.int32)
+    counters = np.zeros((n_cases, 4), dtype=np.int64)
+    counters[:, 3] = -1
+    work = np.zeros((n_cases, 3, width))
+    trial = np.zeros((n_cases, 3, width))
+    res = np.zeros((n_cases, width))
+    scratch = np.zeros((n_cases, 2, width))
+    thrust = np.zeros(n_cases)
+    a = batch.arrays
+    chunk = n_steps if steps_per_launch is None else max(1, int(steps_per_launch))
+    with compile_without_advanced_optimization():
+        for first in range(0, n_steps, chunk):
+            coupled_step_kernel(
+                state, work, trial, res, scratch, thrust, models, n_dofs, a["params"], a["layout"],
+                a["joints"], a["bodies"], a["lengths"], a["sections"], a["dof_map"],
+                a["node_bodies"], a["wing_damping"], a["gauss_points"], a["gauss_weights"],
+                a["shape_reference"], a["aero_points"], a["aero_shape"], a["alpha_grid"],
+                a["mach_grid"], a["counts"], a["values"], s_inverse, coefficients, tolerance,
+                int(max_iterations), first, min(chunk, n_steps - first), status, counters,
+                channels)
+    return StepResult(state=state, channels=channels, status=status, evaluations=counters[:, 0],
+                      corrections=counters[:, 1], max_corrections=counters[:, 2],
+                      failed_step=counters[:, 3])
+
+
+def force_scale_batch(batch: CoupledBatch, q, q_dot, models=None) -> np.ndarray:
+    """``[B]`` largest inertial + elastic generalized force of each state (N or N m), as
+    :func:`tiltti.transient.force_scale`: the scale of the Newton residual tolerance."""
+    q = np.asarray(q, dtype=float)
+    forces = batch.structural_residual(q, q_dot, np.zeros_like(q), 0.0, models=models)
+    return np.max(np.abs(forces), axis=1)
+
+
+def initial_acceleration(batch: CoupledBatch, system: BatchLinearization, q, q_dot, time: float = 0.0,
+                         models=None) -> np.ndarray:
+    """``[B, N]`` ``q_ddot`` solving ``R(q, q_dot, q_ddot, t) = 0`` (``R`` affine in ``q_ddot``
+    with the mass matrix ``system.mass`` of the same state: ``q_ddot = -M^-1 R(q, q_dot, 0, t)``)."""
+    q = np.asarray(q, dtype=float)
+    r = batch.residual(q, q_dot, np.zeros_like(q), time, models=models)
+    n_cases, width = q.shape
+    models = batch._model_of_case(models, n_cases)
+    out = np.zeros_like(q)
+    for b in range(n_cases):
+        n = int(batch.n_dofs[models[b]])
+        out[b, :n] = np.linalg.solve(system.mass[b, :n, :n], -r[b, :n])
+    return out
