@@ -49,6 +49,7 @@ from tiltti.coupled import (
     Controls,
     CoupledLayout,
     CoupledModel,
+    SwashplateExcitation,
     multiblade_transform,
     residual,
 )
@@ -629,3 +630,170 @@ def initial_acceleration(batch: CoupledBatch, system: BatchLinearization, q, q_d
         n = int(batch.n_dofs[models[b]])
         out[b, :n] = np.linalg.solve(system.mass[b, :n, :n], -r[b, :n])
     return out
+
+
+# ---------------------------------------------------------------------------------------------
+# The transient perturbation method for a batch of conditions
+# ---------------------------------------------------------------------------------------------
+
+
+@dataclass(frozen=True, eq=False)
+class TransientBatchResult:
+    """B transient-perturbation cases run together (:func:`run_transient_taichi`).
+
+    Attributes
+    ----------
+    airspeed_kt, collective, induced_velocity, rotor_speed:
+        ``[B]`` condition and trim (kt, rad, m/s, rad/s).
+    trim_converged:
+        ``[B]``.
+    excitation:
+        The swashplate oscillation of each case.
+    release_s:
+        ``[B]`` end of each excitation, s.
+    times, channels:
+        ``[S]`` s and ``[B, S, 6]`` :data:`CHANNELS` (NaN after a failure).
+    trim_channels:
+        ``[B, 6]`` the channels at the trim.
+    status:
+        Status name of each case (``"ok"``, ``"newton-failed"``, ...); ``failed_step`` ``[B]``.
+    evaluations_per_step, max_corrections:
+        ``[B]`` Newton statistics.
+    frequency_hz, damping_ratio:
+        ``[B]`` moving-block estimates of the excited mode (NaN for a failed case).
+    eigen_frequency_hz, eigen_damping_ratio:
+        ``[B]`` the same mode of the linearized model at the same trim
+        (:func:`tiltti.transient.wing_mode_eigen`, as :func:`tiltti.tiltrotor.eigenanalysis`).
+    dt:
+        Time step, s.
+    wall_time_s:
+        ``{"trim", "linearize", "integrate", "identify"}`` s for the whole batch.
+    """
+
+    airspeed_kt: np.ndarray
+    collective: np.ndarray
+    induced_velocity: np.ndarray
+    rotor_speed: np.ndarray
+    trim_converged: np.ndarray
+    excitation: tuple
+    release_s: np.ndarray
+    times: np.ndarray
+    channels: np.ndarray
+    trim_channels: np.ndarray
+    status: tuple
+    failed_step: np.ndarray
+    evaluations_per_step: np.ndarray
+    max_corrections: np.ndarray
+    frequency_hz: np.ndarray
+    damping_ratio: np.ndarray
+    eigen_frequency_hz: np.ndarray
+    eigen_damping_ratio: np.ndarray
+    dt: float
+    wall_time_s: dict
+
+
+def run_transient_taichi(configs: Sequence, airspeeds_kt, settings=None) -> TransientBatchResult:
+    """Trim, linearize, excite, release, integrate and identify B conditions on Taichi.
+
+    The method of :func:`tiltti.transient.run_transient` (settings, excitation, record, moving
+    block) with this module's batched trim and linearization and the stepping kernel (Newton
+    correction on the constant multiblade iteration matrix: module docstring; the numpy
+    reference's per-step beam-tangent updates are not made).
+
+    Parameters
+    ----------
+    configs:
+        One :class:`tiltti.config.Configuration` per case, or one for every airspeed.
+    airspeeds_kt:
+        ``[B]`` tunnel speeds (axial flow).
+    settings:
+        :class:`tiltti.transient.TransientSettings` (default: its defaults: beam mode, 5.4 deg
+        longitudinal cyclic, 5 cycles, 50 revolutions at 90 steps per revolution). Every case
+        must have the same nominal rotor speed (one time step for the batch).
+
+    Returns
+    -------
+    TransientBatchResult
+    """
+    import time as wall_clock
+
+    from tiltti.coupled import LinearizedSystem
+    from tiltti.damping import MovingBlockSettings, moving_block
+    from tiltti.tiltrotor import WING_MODES, coupled_model, rigid_trim
+    from tiltti.transient import MODE_CHANNEL, TransientSettings, wing_mode_eigen
+    from tiltti.config import replaced
+
+    settings = TransientSettings() if settings is None else settings
+    clock = wall_clock.perf_counter
+    start = clock()
+    airspeeds = np.atleast_1d(np.asarray(airspeeds_kt, dtype=float))
+    configs = list(configs)
+    if len(configs) == 1:
+        configs = configs * airspeeds.size
+    if len(configs) != airspeeds.size:
+        raise ValueError(f"run_transient_taichi: {len(configs)} configurations for {airspeeds.size} airspeeds")
+    conditions = [replaced(c, "flight.airspeed_kt", float(v)) for c, v in zip(configs, airspeeds)]
+    built = [coupled_model(c) for c in conditions]
+    models = [m for m, _ in built]
+    speed = np.array([op.rotor_speed for _, op in built])
+    if not np.allclose(speed, speed[0], rtol=1e-12, atol=0.0):
+        raise ValueError(f"run_transient_taichi: rotor speeds {speed} differ; a batch shares one time step")
+    rigid = [rigid_trim(c) for c in conditions]
+    seed_collective = np.array([float(r.collective[0]) if bool(r.converged[0]) else math.radians(30.0)
+                                for r in rigid])
+    trim = trim_axial_batch(models, seed_collective, speed, [op.radius for _, op in built],
+                            inflow_guess=[float(r.induced_velocity[0]) for r in rigid])
+    after_trim = clock()
+    n_cases = len(models)
+    layouts = [m.layout for m in models]
+    linear = linearize_batch(pack_trimmed(models, trim), trim.q, trim.q_dot)
+    multiblade = multiblade_batch(layouts, linear, speed)
+    mode = WING_MODES.index(settings.mode)
+    eigen_f, eigen_z = np.zeros(n_cases), np.zeros(n_cases)
+    for b, (config, model) in enumerate(zip(conditions, models)):
+        n = layouts[b].n_dofs
+        system = LinearizedSystem(multiblade.mass[b, :n, :n], multiblade.damping[b, :n, :n],
+                                  multiblade.stiffness[b, :n, :n])
+        eigen = wing_mode_eigen(config, trim.model(model, b), system)
+        eigen_f[b], eigen_z[b] = eigen.frequency_hz[mode], eigen.damping_ratio[mode]
+    revolution = 2.0 * math.pi / speed[0]
+    dt = revolution / settings.steps_per_revolution
+    frequency = np.full(n_cases, settings.excitation_hz) if settings.excitation_hz else eigen_f
+    excitation = tuple(SwashplateExcitation(settings.control, settings.amplitude_rad, float(f),
+                                            start_s=settings.settle_revolutions * revolution,
+                                            cycles=settings.cycles) for f in frequency)
+    release = settings.settle_revolutions * revolution + settings.cycles / frequency
+    n_steps = int(math.ceil((release.max() + settings.record_revolutions * revolution) / dt))
+    batch = pack_trimmed(models, trim, [Controls(excitation=e) for e in excitation])
+    s_inverse = iteration_matrix_inverse(layouts, linear, GeneralizedAlpha(settings.rho_inf).tangent_weights(dt))
+    q_ddot = initial_acceleration(batch, linear, trim.q, trim.q_dot)
+    tolerance = settings.newton_tolerance * force_scale_batch(batch, trim.q, trim.q_dot)
+    after_linearize = clock()
+    run = step_batch(batch, s_inverse, np.stack([trim.q, trim.q_dot, q_ddot], axis=1), 0.0, dt,
+                     n_steps, tolerance, max_iterations=settings.max_newton_iterations,
+                     rho_inf=settings.rho_inf)
+    after_integrate = clock()
+    times = dt * np.arange(n_steps + 1)
+    column = CHANNELS.index(MODE_CHANNEL[settings.mode])
+    trim_channels = np.array([_channel_values(layouts[b], trim.q[b], trim.q_dot[b], speed[b])
+                              for b in range(n_cases)])
+    found_f, found_z = np.full(n_cases, np.nan), np.full(n_cases, np.nan)
+    for b in range(n_cases):
+        if run.status[b] != 0:
+            continue
+        window = (float(release[b] + settings.fit_margin_cycles / frequency[b]), float(times[-1]))
+        estimate = moving_block(run.channels[b, :, column] - trim_channels[b, column], dt,
+                                MovingBlockSettings(target_hz=float(frequency[b]), target_width=0.2,
+                                                    window=window, block_cycles=settings.block_cycles))
+        found_f[b], found_z[b] = float(estimate.frequency_hz), float(estimate.damping_ratio)
+    done = clock()
+    return TransientBatchResult(
+        airspeed_kt=airspeeds, collective=trim.collective, induced_velocity=trim.induced_velocity,
+        rotor_speed=speed, trim_converged=trim.converged, excitation=excitation, release_s=release,
+        times=times, channels=run.channels, trim_channels=trim_channels,
+        status=tuple(run.status_names()), failed_step=run.failed_step,
+        evaluations_per_step=run.evaluations / n_steps, max_corrections=run.max_corrections,
+        frequency_hz=found_f, damping_ratio=found_z, eigen_frequency_hz=eigen_f,
+        eigen_damping_ratio=eigen_z, dt=dt,
+        wall_time_s={"trim": after_trim - start, "linearize": after_linearize - after_trim,
+                     "integrate": after_integrate - after_linearize, "identify": done - after_integrate})
