@@ -27,6 +27,8 @@ Arrays (besides those of :mod:`tiltti.kernels.coupled`, same layouts)
                             :mod:`tiltti.kernels.integrate`); a case with status != 0 is skipped
 ``counters``     [B, 4] i64 residual evaluations, corrections, most corrections in one step,
                             failed step (-1: none)
+``history``      [B, 2m+2, N] Anderson acceleration storage of depth ``m = 0..3`` (0: plain
+                            corrections; :func:`_anderson`)
 ``channels``     [B, S, 6]  wing-tip w, v, phi, gimbal beta_x, beta_z, rotor speed at sample
                             ``step + 1`` (sample 0, the initial state, when ``first_step == 0``)
 """
@@ -57,6 +59,56 @@ def _record(b, mi, sample, state: ti.template(), layout: ti.template(), params: 
     if azimuth >= 0:
         speed = state[b, 1, azimuth]
     channels[b, sample, 5] = speed
+
+
+@ti.func
+def _anderson(b, n, k, depth, trial: ti.template(), scratch: ti.template(), history: ti.template()):
+    """Anderson acceleration (type II, depth ``m = depth <= 3``) of the fixed-point iteration
+    ``x <- x + f(x)``, ``f = -T S_x^-1 T^-1 R`` (``scratch[b, 0]`` on entry), ``x`` the step's ``q``
+    (``trial[b, 0]``): replaces ``scratch[b, 0]`` with the accelerated increment
+    ``f - sum_i gamma_i (dX_i + dF_i)``, ``gamma = argmin |f - dF gamma|`` over the last
+    ``min(k, m)`` differences of ``x`` and ``f`` (normal equations, Tikhonov ``1e-12`` of the
+    largest diagonal entry). ``history[b]``: rows ``0..m-1`` dX, ``m..2m-1`` dF (ring buffers),
+    ``2m`` the previous ``x``, ``2m+1`` the previous ``f``. Numpy reference:
+    :func:`tiltti.transient_taichi._anderson_reference`."""
+    if k > 0:
+        slot = (k - 1) % depth
+        for i in range(n):
+            history[b, slot, i] = trial[b, 0, i] - history[b, 2 * depth, i]
+            history[b, depth + slot, i] = scratch[b, 0, i] - history[b, 2 * depth + 1, i]
+    for i in range(n):
+        history[b, 2 * depth, i] = trial[b, 0, i]
+        history[b, 2 * depth + 1, i] = scratch[b, 0, i]
+    used = ti.min(k, depth)
+    if used > 0:
+        gram = ti.Matrix.identity(ti.f64, 3)
+        rhs = ti.Vector([0.0, 0.0, 0.0])
+        for r in ti.static(range(3)):
+            for c in ti.static(range(3)):
+                if r < used and c < used:
+                    acc = 0.0
+                    for i in range(n):
+                        acc += history[b, depth + r, i] * history[b, depth + c, i]
+                    gram[r, c] = acc
+            if r < used:
+                acc = 0.0
+                for i in range(n):
+                    acc += history[b, depth + r, i] * scratch[b, 0, i]
+                rhs[r] = acc
+        largest = 0.0
+        for r in ti.static(range(3)):
+            if r < used:
+                largest = ti.max(largest, gram[r, r])
+        for r in ti.static(range(3)):
+            if r < used:
+                gram[r, r] += 1e-12 * largest + 1e-300
+        weights = gram.inverse() @ rhs
+        for i in range(n):
+            correction = 0.0
+            for r in ti.static(range(3)):
+                if r < used:
+                    correction += weights[r] * (history[b, r, i] + history[b, depth + r, i])
+            scratch[b, 0, i] -= correction
 
 
 @ti.kernel
@@ -96,10 +148,12 @@ def coupled_step_kernel(
     status: ti.types.ndarray(dtype=ti.i32, ndim=1),
     counters: ti.types.ndarray(dtype=ti.i64, ndim=2),
     channels: ti.types.ndarray(dtype=ti.f64, ndim=3),
+    history: ti.types.ndarray(dtype=ti.f64, ndim=3),
 ):
     """Advance every case by ``n_steps`` steps from step ``first_step`` (module docstring)."""
     ti.loop_config(block_dim=1)
     for b in range(state.shape[0]):
+        depth = (history.shape[1] - 2) // 2
         mi = model_of_case[b]
         n = n_dofs[mi]
         n_blades = layout.shape[1] - N_PARENT - 3
@@ -181,6 +235,8 @@ def coupled_step_kernel(
                                 angle = psi + 2.0 * math.pi * kb / 3.0
                                 scratch[b, 0, start0 + kb * n_b + j] = -(z0 + zc * ti.cos(angle)
                                                                          + zs * ti.sin(angle))
+                        if depth > 0:
+                            _anderson(b, n, corrections, depth, trial, scratch, history)
                         for i in range(n):
                             dq = scratch[b, 0, i]
                             trial[b, 0, i] += dq

@@ -98,7 +98,8 @@ def test_batched_trim_and_linearization_match_the_numpy_reference(condition):
         np.testing.assert_allclose(got[0], want, rtol=0, atol=1e-9 * np.abs(want).max())
 
 
-def test_stepping_kernel_matches_the_numpy_iteration(condition):
+@pytest.mark.parametrize("anderson_depth", [0, 3])
+def test_stepping_kernel_matches_the_numpy_iteration(condition, anderson_depth):
     model, operation, _, trim = condition
     revolution = 2.0 * math.pi / operation.rotor_speed
     excitations = [SwashplateExcitation("cyclic_sin", math.radians(1.0), 6.0, start_s=0.0, cycles=2),
@@ -108,12 +109,12 @@ def test_stepping_kernel_matches_the_numpy_iteration(condition):
     batch, s_inverse, state0, dt, tolerance, trims = _prepared(model, operation, trim, controls)
     n_steps = 36
     got = tt.step_batch(batch, s_inverse, state0, 0.0, dt, n_steps, tolerance, rho_inf=RHO_INF,
-                        steps_per_launch=10)
+                        steps_per_launch=10, anderson_depth=anderson_depth)
     models = [trims.model(model, b) for b in range(len(controls))]
     full_controls = [dataclasses.replace(c, collective=float(trims.collective[b]))
                      for b, c in enumerate(controls)]
     want = tt.step_reference(models, full_controls, s_inverse, state0, 0.0, dt, n_steps, tolerance,
-                             rho_inf=RHO_INF)
+                             rho_inf=RHO_INF, anderson_depth=anderson_depth)
     assert np.all(got.status == 0) and np.all(want.status == 0)
     np.testing.assert_array_equal(got.corrections, want.corrections)
     np.testing.assert_array_equal(got.evaluations, want.evaluations)
@@ -174,27 +175,32 @@ def test_a_case_that_cannot_converge_is_frozen_with_its_status(condition):
     assert np.all(np.isnan(run.channels[0, 1:])) and np.all(np.isfinite(run.channels[1]))
 
 
-@pytest.mark.parametrize("mode, amplitude_deg", [("beam", 1.0), ("chord", None)])
+@pytest.mark.parametrize("mode, amplitude_deg, anderson_depth",
+                         [("beam", None, 3), ("beam", 1.0, 0), ("chord", None, 0)])
 def test_transient_damping_of_the_full_model_matches_the_eigenanalysis(taichi_runtime, mode,
-                                                                       amplitude_deg):
-    """Issue 6 check on the full MTR-class baseline (213 DOFs with the gimbal locked), 50 kt: the
+                                                                       amplitude_deg, anderson_depth):
+    """Issue 6 check on the full MTR-class baseline (217 DOFs with the gimbal locked), 50 kt: the
     moving-block damping of the free decay (50 revolutions at 90 steps per revolution after 5
     cycles of excitation at the linearized frequency) within 0.1 % of critical of the
-    linearized model's at the same trim. Measured: beam +0.0010 %, chord -0.0078 %; ~8 s each.
+    linearized model's at the same trim. Measured (% of critical): beam at the brief's 5.4 deg
+    +0.030 (the amplitude's nonlinearity), beam at 1 deg +0.0010, chord at 2 deg -0.0078.
 
-    Why the gimbal is locked and the beam amplitude is 1 deg: the free-gimbal baseline has
-    unstable gimbal and blade modes at 50-100 kt (tiltti.transient's docstring), and at the
-    brief's 5.4 deg of cyclic the Newton iteration on the constant multiblade matrix stalls
-    (measured: newton-failed after 25 corrections ~0.1 s into the excitation, free or locked).
+    At 5.4 deg of cyclic the plain corrections on the constant multiblade matrix contract slowly
+    (one blade mode, ratio ~0.7 per correction: newton-failed after 25 corrections ~0.1 s into
+    the excitation); Anderson acceleration of depth 3 converges every step (at most 21
+    corrections, 5.5 residuals per step on average). Why the gimbal is locked: the free-gimbal
+    baseline has unstable gimbal and blade modes at 50-100 kt (tiltti.transient's docstring).
     """
     from tiltti.transient import TransientSettings
 
     config = replaced(load_configuration(builtin_model_path("mtr_baseline")), "gimbal.locked", True)
     result = tt.run_transient_taichi([config], [50.0], TransientSettings(mode=mode,
-                                                                         amplitude_deg=amplitude_deg))
+                                                                         amplitude_deg=amplitude_deg),
+                                     anderson_depth=anderson_depth)
     assert result.status == ("ok",) and result.trim_converged[0]
     assert abs(result.frequency_hz[0] - result.eigen_frequency_hz[0]) < 0.01 * result.eigen_frequency_hz[0]
     assert abs(result.damping_ratio[0] - result.eigen_damping_ratio[0]) < 1e-3
     # one case, trim + excitation + 50 revolutions: issue 6 asks for under 15 s (2 loaded cores:
-    # measured 7-9 s); the bound here is loose (a shared machine) and catches a gross slowdown
+    # measured 7-9 s at 1 deg, ~12 s at 5.4 deg); the bound here is loose (a shared machine)
+    # and catches a gross slowdown
     assert sum(result.wall_time_s.values()) < 60.0

@@ -473,9 +473,41 @@ def _t_inverse_apply(layout: CoupledLayout, psi: float, r: np.ndarray) -> np.nda
     return np.linalg.solve(T, r)
 
 
+def _check_depth(depth: int) -> None:
+    if depth not in (0, 1, 2, 3):
+        raise ValueError(f"anderson_depth = {depth!r}; allowed: 0, 1, 2, 3")
+
+
+def _anderson_reference(history: np.ndarray, k: int, depth: int, x: np.ndarray,
+                        f: np.ndarray) -> np.ndarray:
+    """Anderson-accelerated increment (numpy reference of ``kernels/coupled_step._anderson``).
+
+    Fixed-point iteration ``x <- x + f(x)`` with ``f`` the plain correction; ``history`` rows
+    ``0..m-1`` hold ``dX``, ``m..2m-1`` ``dF`` (ring buffers, slot ``(k-1) % m``), ``2m`` and
+    ``2m+1`` the previous ``x`` and ``f`` (updated in place). Returns
+    ``f - sum_i gamma_i (dX_i + dF_i)`` with ``gamma`` from the normal equations of
+    ``min |f - dF gamma|`` (Tikhonov ``1e-12`` of the largest diagonal entry) over the last
+    ``min(k, m)`` differences (Walker & Ni, SIAM J. Numer. Anal. 49, 2011, eq. 1.2 / type II).
+    """
+    if k > 0:
+        slot = (k - 1) % depth
+        history[slot] = x - history[2 * depth]
+        history[depth + slot] = f - history[2 * depth + 1]
+    history[2 * depth], history[2 * depth + 1] = x, f
+    used = min(k, depth)
+    if used == 0:
+        return f
+    d_f = history[depth:depth + used]
+    gram = d_f @ d_f.T
+    gram[np.diag_indices(used)] += 1e-12 * np.max(np.diag(gram)) + 1e-300
+    weights = np.linalg.solve(gram, d_f @ f)
+    return f - weights @ (history[:used] + d_f)
+
+
 def step_reference(models: Sequence[CoupledModel], controls: Sequence[Controls], s_inverse,
                    state0, t0: float, dt: float, n_steps: int, tolerance,
-                   max_iterations: int = 10, rho_inf: float = 0.9) -> StepResult:
+                   max_iterations: int = 10, rho_inf: float = 0.9,
+                   anderson_depth: int = 0) -> StepResult:
     """Numpy reference of :func:`step_batch` (the iteration of the module docstring) with
     :func:`tiltti.coupled.residual`, one case after the other.
 
@@ -493,7 +525,11 @@ def step_reference(models: Sequence[CoupledModel], controls: Sequence[Controls],
         Residual max-norm tolerance, scalar or ``[B]`` (N or N m).
     max_iterations, rho_inf:
         Corrections allowed per step; generalized-alpha spectral radius.
+    anderson_depth:
+        0: plain corrections; 1-3: Anderson acceleration of that depth
+        (:func:`_anderson_reference`).
     """
+    _check_depth(anderson_depth)
     scheme = GeneralizedAlpha(rho_inf)
     am, af, gamma, beta = scheme.alpha_m, scheme.alpha_f, scheme.gamma, scheme.beta
     n_cases = len(models)
@@ -514,6 +550,7 @@ def step_reference(models: Sequence[CoupledModel], controls: Sequence[Controls],
             a_new, v_new, q_new = a.copy(), v + dt * a, q + dt * v + 0.5 * dt * dt * a
             corrections = 0
             code = 0
+            history = np.zeros((2 * anderson_depth + 2, n))
             while True:
                 qm = (1 - af) * q_new + af * q
                 r = residual(model, ctrl, qm, (1 - af) * v_new + af * v,
@@ -531,6 +568,8 @@ def step_reference(models: Sequence[CoupledModel], controls: Sequence[Controls],
                 psi = qm[layout.azimuth] if layout.azimuth >= 0 else speed * t_mid
                 y = _t_inverse_apply(layout, psi, r)
                 dq = -(multiblade_transform(layout, psi, 0.0)[0] @ (s_inverse[b, :n, :n] @ y))
+                if anderson_depth > 0:
+                    dq = _anderson_reference(history, corrections, anderson_depth, q_new, dq)
                 q_new += dq
                 v_new += gamma / (beta * dt) * dq
                 a_new += dq / (beta * dt * dt)
@@ -550,7 +589,7 @@ def step_reference(models: Sequence[CoupledModel], controls: Sequence[Controls],
 
 def step_batch(batch: CoupledBatch, s_inverse, state0, t0: float, dt: float, n_steps: int,
                tolerance, max_iterations: int = 10, rho_inf: float = 0.9, models=None,
-               steps_per_launch: int | None = None) -> StepResult:
+               steps_per_launch: int | None = None, anderson_depth: int = 0) -> StepResult:
     """Step B cases on the Taichi kernel :func:`tiltti.kernels.coupled_step.coupled_step_kernel`.
 
     Parameters
@@ -567,7 +606,10 @@ def step_batch(batch: CoupledBatch, s_inverse, state0, t0: float, dt: float, n_s
         ``[B]`` packed model of each case (default: case ``b`` -> model ``b``).
     steps_per_launch:
         Steps per kernel launch (default: all).
+    anderson_depth:
+        As :func:`step_reference`.
     """
+    _check_depth(anderson_depth)
     from tiltti.kernels.beam import compile_without_advanced_optimization
     from tiltti.kernels.coupled_step import coupled_step_kernel
     from tiltti.runtime import ensure_taichi
@@ -592,6 +634,7 @@ def step_batch(batch: CoupledBatch, s_inverse, state0, t0: float, dt: float, n_s
     res = np.zeros((n_cases, width))
     scratch = np.zeros((n_cases, 2, width))
     thrust = np.zeros(n_cases)
+    history = np.zeros((n_cases, 2 * anderson_depth + 2, width))
     a = batch.arrays
     chunk = n_steps if steps_per_launch is None else max(1, int(steps_per_launch))
     with compile_without_advanced_optimization():
@@ -603,7 +646,7 @@ def step_batch(batch: CoupledBatch, s_inverse, state0, t0: float, dt: float, n_s
                 a["shape_reference"], a["aero_points"], a["aero_shape"], a["alpha_grid"],
                 a["mach_grid"], a["counts"], a["values"], s_inverse, coefficients, tolerance,
                 int(max_iterations), first, min(chunk, n_steps - first), status, counters,
-                channels)
+                channels, history)
     return StepResult(state=state, channels=channels, status=status, evaluations=counters[:, 0],
                       corrections=counters[:, 1], max_corrections=counters[:, 2],
                       failed_step=counters[:, 3])
@@ -692,7 +735,8 @@ class TransientBatchResult:
     wall_time_s: dict
 
 
-def run_transient_taichi(configs: Sequence, airspeeds_kt, settings=None) -> TransientBatchResult:
+def run_transient_taichi(configs: Sequence, airspeeds_kt, settings=None,
+                         anderson_depth: int = 0) -> TransientBatchResult:
     """Trim, linearize, excite, release, integrate and identify B conditions on Taichi.
 
     The method of :func:`tiltti.transient.run_transient` (settings, excitation, record, moving
@@ -710,6 +754,8 @@ def run_transient_taichi(configs: Sequence, airspeeds_kt, settings=None) -> Tran
         :class:`tiltti.transient.TransientSettings` (default: its defaults: beam mode, 5.4 deg
         longitudinal cyclic, 5 cycles, 50 revolutions at 90 steps per revolution). Every case
         must have the same nominal rotor speed (one time step for the batch).
+    anderson_depth:
+        Anderson acceleration of the Newton corrections (:func:`step_batch`).
 
     Returns
     -------
@@ -771,7 +817,7 @@ def run_transient_taichi(configs: Sequence, airspeeds_kt, settings=None) -> Tran
     after_linearize = clock()
     run = step_batch(batch, s_inverse, np.stack([trim.q, trim.q_dot, q_ddot], axis=1), 0.0, dt,
                      n_steps, tolerance, max_iterations=settings.max_newton_iterations,
-                     rho_inf=settings.rho_inf)
+                     rho_inf=settings.rho_inf, anderson_depth=anderson_depth)
     after_integrate = clock()
     times = dt * np.arange(n_steps + 1)
     column = CHANNELS.index(MODE_CHANNEL[settings.mode])
