@@ -56,6 +56,25 @@ def condition(taichi_runtime):
     return model, operation, seed, trim
 
 
+def test_batched_trim_of_two_airspeeds_equals_each_alone(condition):
+    """Each case's Newton iteration is its own (the launches only share the kernel): trimming two
+    airspeeds together gives bit-identical results to trimming each alone."""
+    model, operation, seed, trim = condition
+    other, _ = coupled_model(_small(50.0))
+    rigid = rigid_trim(_small(50.0))
+    seed_50 = float(rigid.collective[0]), float(rigid.induced_velocity[0])
+    both = tt.trim_axial_batch([other, model], [seed_50[0], seed[0]], operation.rotor_speed,
+                               operation.radius, inflow_guess=[seed_50[1], seed[1]])
+    alone = tt.trim_axial_batch([other], seed_50[0], operation.rotor_speed, operation.radius,
+                                inflow_guess=seed_50[1])
+    assert np.all(both.converged)
+    np.testing.assert_array_equal(both.q[1], trim.q[0])
+    np.testing.assert_array_equal(both.q[0], alone.q[0])
+    np.testing.assert_array_equal(both.collective, [alone.collective[0], trim.collective[0]])
+    # the two conditions really differ (less collective at 50 kt)
+    assert both.collective[0] < both.collective[1] - 0.01
+
+
 def _prepared(model, operation, trim, controls):
     """Packed batch, S_x^-1, initial state and tolerance for B copies of one trimmed model."""
     n_cases = len(controls)
