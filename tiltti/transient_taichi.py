@@ -18,17 +18,35 @@ constant in multiblade coordinates" and the Taichi layout):
   kernel is then one matrix-vector product, ``2 n^2`` flops like two triangular solves).
 * :func:`step_batch` (Taichi, :mod:`tiltti.kernels.coupled_step`) and :func:`step_reference`
   (numpy, :func:`tiltti.coupled.residual`): generalized-alpha with the Newton correction
-  ``dq = -T(psi) S_x^-1 T(psi)^-1 R`` (:data:`ITERATION` below).
+  ``dq = -T(psi) S_x^-1 T(psi)^-1 R`` (the iteration below), optionally Anderson-accelerated.
+* :func:`run_transient_taichi`: the transient perturbation method of
+  :func:`tiltti.transient.run_transient` for a batch of conditions on all of the above.
 
-The Newton iteration of one step (both backends, :data:`ITERATION`)
--------------------------------------------------------------------
+The Newton iteration of one step (both backends)
+------------------------------------------------
 Predictor ``a = a_n, v = v_n + dt a_n, q = q_n + dt v_n + dt^2 a_n / 2``; then repeat: evaluate
 ``R`` at the generalized-alpha intermediate point ``((1-af) q + af q_n, (1-af) v + af v_n,
 (1-am) a + am a_n, t_n + (1-af) dt)``; if ``max |R| <= tolerance`` the step is accepted; if ``R``
 is not finite the case is frozen with status non-finite; if ``max_iterations`` corrections have
 been made it is frozen with status newton-failed; otherwise ``dq = -T S_x^-1 T^-1 R`` with ``psi``
 the azimuth of the intermediate state (freewheeling) or ``psi0 + Omega t`` (constant speed),
-``q += dq, v += gamma/(beta dt) dq, a += dq/(beta dt^2)``.
+``q += dq, v += gamma/(beta dt) dq, a += dq/(beta dt^2)``. With ``anderson_depth`` m > 0 the
+increment is first replaced by its Anderson-accelerated form over the step's last ``m``
+corrections (:func:`_anderson_reference`): the constant matrix is exact for the linear part, but
+under large cyclic pitch (the brief's 5.4 deg) one blade mode contracts only by ~0.7 per plain
+correction, and the acceleration removes that slow direction.
+
+Measured (full MTR-class baseline, 217 DOFs with the gimbal locked, 2 shared cores at load 6)
+--------------------------------------------------------------------------------------------
+* Stepping, 1 deg cyclic excitation: 3300-3600 configuration-steps/s at B = 1 (5-5.5
+  residuals per step), 6100-6300 at B = 64 and B = 256 (3.1 residuals per step); ~19,000
+  residuals/s either way.
+* One condition (trim + 5 cycles + 50 revolutions at 90 steps/rev, 6137 steps): 2.0 s in a warm
+  process, 7-9 s in a fresh one (Taichi start and kernel loading included).
+* Damping against the eigenanalysis at the same trim (% of critical): beam, 5.4 deg with
+  Anderson depth 3: 0 kt -0.007 (trim not converged), 50 kt +0.030, 100 and 150 kt
+  newton-failed during the excitation; chord, 2 deg: 0 kt +0.21 (trim not converged), 50 kt
+  -0.008, 100 kt -0.048, 150 kt +0.006.
 """
 
 from __future__ import annotations
