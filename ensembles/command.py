@@ -19,7 +19,9 @@ from tiltti.ensembles.run import EnsembleResult, RunnerFactory, run_ensemble
 from tiltti.ensembles.spec import load_spec
 
 #: Model name (the spec's ``model``) -> batch runner factory, or "module:attribute" of one.
-RUNNER_FACTORIES: dict[str, RunnerFactory | str] = {}
+RUNNER_FACTORIES: dict[str, RunnerFactory | str] = {
+    "tiltrotor": "tiltti.ensembles.tiltrotor_runner:TiltrotorRunner",
+}
 DEFAULT_SPEC = Path(__file__).resolve().parent / "specs" / "default.toml"
 
 
@@ -104,11 +106,29 @@ def _execute(args: argparse.Namespace) -> EnsembleResult:
 
 
 def run_command(args: argparse.Namespace) -> int:
-    """``tiltti run``: 0 when the archive is written, 2 for a bad spec or request."""
+    """``tiltti run``: 0 when the archive is written, 2 for a bad spec or request.
+
+    When the archive carries damping (``damping_ratio`` over case and channel, as the tiltrotor
+    runner writes), its stability figures and flutter-speed table follow (``tiltti map``).
+    """
     try:
         result = _execute(args)
     except (ValueError, OSError) as exc:
         print(f"tiltti run: error: {exc}", file=sys.stderr)
         return 2
     print(summary(result))
-    return 0
+    return stability_figures(Path(result.output))
+
+
+def stability_figures(archive_path: Path) -> int:
+    """``tiltti map`` on a finished archive that holds damping; 0 when there is none to map."""
+    import xarray as xr
+
+    from tiltti.ensembles import map_command
+
+    with xr.open_dataset(archive_path) as root:
+        if "damping_ratio" not in root.variables:
+            return 0
+    return map_command.run(argparse.Namespace(
+        input=archive_path, group=None, where=[], skip_unreliable=True, airspeed=None,
+        parameter=None, mode=None, variable="damping_ratio", output=archive_path.parent))

@@ -1,0 +1,159 @@
+"""The coupled tiltrotor as an ensemble batch runner (``model = "tiltrotor"`` in a spec).
+
+Each case is one configuration (the spec's axes set airspeed, stiffness scales, drive mode, ...);
+for every mode the spec names (``"beam"``, ``"chord"``, ``"torsion"``) the batch runs the
+transient perturbation method on Taichi (:func:`tiltti.transient_taichi.run_transient_taichi`:
+batched trim, linearization, swashplate excitation at the wing-mode frequency, release, free
+decay) and records the wing-tip response of that mode as one channel: ``beam`` and ``chord`` are
+tip displacements (m), ``torsion`` the tip twist (rad), each relative to the trim. The moving-block
+damping of the excited mode and the eigenanalysis damping of the same model at the same trim come
+along as per-case variables, so the archive is a stability result by itself.
+
+Run options (``[run]`` keys of the spec): ``record_revs`` (50), ``steps_per_rev`` (90),
+``excitation_cycles`` (5), ``settle_revs`` (1), ``lowest_excitation_hz`` (3: fixes the common
+record length, the excitation lasting at most ``excitation_cycles / lowest_excitation_hz``),
+``amplitude_scale`` (1: times the brief's swashplate amplitudes), ``anderson_depth`` (3: Anderson
+acceleration of the Newton corrections on the constant multiblade iteration matrix, which the
+large beam excitation needs to converge).
+Cases whose trim does not converge (no freewheeling state below about 13 kt) are ``failed`` with
+an all-NaN history; the others are unaffected.
+"""
+
+from __future__ import annotations
+
+import math
+from collections.abc import Sequence
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+import xarray as xr
+
+from tiltti.ensembles import archive
+from tiltti.ensembles.spec import RunSettings, load_core_configuration
+
+MODES = ("beam", "chord", "torsion")
+OPTIONS: dict[str, tuple[float, float, float]] = {  # name -> (default, lowest, highest)
+    "record_revs": (50.0, 5.0, 1000.0),
+    "steps_per_rev": (90.0, 24.0, 720.0),
+    "excitation_cycles": (5.0, 1.0, 50.0),
+    "settle_revs": (1.0, 0.0, 50.0),
+    "lowest_excitation_hz": (3.0, 0.5, 100.0),
+    "amplitude_scale": (1.0, 1e-3, 1.0),
+    "anderson_depth": (3.0, 0.0, 3.0),
+}
+
+
+def _option(settings: RunSettings, name: str) -> float:
+    default, low, high = OPTIONS[name]
+    value = settings.option(name, default)
+    if isinstance(value, bool) or not isinstance(value, (int, float)) or not low <= value <= high:
+        raise ValueError(f"run option {name} = {value!r}; allowed: a number in [{low:g}, {high:g}]")
+    return float(value)
+
+
+class TiltrotorRunner:
+    """:class:`tiltti.ensembles.run.BatchRunner` of the coupled tiltrotor model."""
+
+    def load_base(self, reference: str, directory: Path) -> Any:
+        return load_core_configuration(reference, directory)
+
+    def check_settings(self, settings: RunSettings) -> None:
+        if not settings.modes:
+            raise ValueError(f"modes: none given; allowed: a list of {', '.join(MODES)}")
+        unknown = [m for m in settings.modes if m not in MODES]
+        if unknown:
+            raise ValueError(f"modes {unknown}: allowed {', '.join(MODES)}")
+        for name, value in settings.options:
+            if name not in OPTIONS:
+                raise ValueError(f"run option {name!r} is not a tiltrotor option; "
+                                 f"options are {', '.join(OPTIONS)}")
+            _option(settings, name)
+        for name in ("steps_per_rev", "anderson_depth"):
+            if int(_option(settings, name)) != _option(settings, name):
+                raise ValueError(f"run option {name}: must be a whole number")
+        if "torsion" in settings.modes and len(settings.modes) > 1:
+            raise ValueError(f"modes {list(settings.modes)}: torsion (tip twist, rad) cannot share an "
+                             "archive variable with beam/chord (tip displacement, m); run it in a spec of its own")
+
+    def _samples(self, settings: RunSettings, rotor_speed: float) -> tuple[float, int]:
+        revolution = 2.0 * math.pi / rotor_speed
+        dt = revolution / _option(settings, "steps_per_rev")
+        total = ((_option(settings, "settle_revs") + _option(settings, "record_revs")) * revolution
+                 + _option(settings, "excitation_cycles") / _option(settings, "lowest_excitation_hz"))
+        return dt, int(math.ceil(total / dt)) + 1
+
+    def bytes_per_case(self, settings: RunSettings) -> int:
+        # the histories of every channel of one run, the iteration matrix of a 219-DOF model and
+        # the finite-difference columns of the linearization (generous: 5 n states of n)
+        _, samples = self._samples(settings, 2.0 * math.pi * 1050.0 / 60.0)
+        n = 219
+        return int(8 * (samples * 6 * len(settings.modes) + 8 * n * n))
+
+    def run_batch(self, configurations: Sequence[Any], settings: RunSettings) -> xr.Dataset:
+        from tiltti.transient import DEFAULT_EXCITATION, MODE_CHANNEL, TransientSettings
+        from tiltti.transient_taichi import CHANNELS, run_transient_taichi
+
+        self.check_settings(settings)
+        speeds = {c.rotor.rotor_speed_rpm for c in configurations}
+        if len(speeds) != 1:
+            raise ValueError(f"a batch shares one time step: rotor speeds {sorted(speeds)} rpm differ "
+                             "(put the rotor-speed axis outermost and batch_size at most its stride)")
+        rotor_speed = 2.0 * math.pi * speeds.pop() / 60.0
+        dt, samples = self._samples(settings, rotor_speed)
+        n_cases, modes = len(configurations), tuple(settings.modes)
+        history = np.full((n_cases, samples, len(modes)), np.nan)
+        identified = {k: np.full((n_cases, len(modes)), np.nan) for k in
+                      ("frequency", "damping", "eigen_frequency", "eigen_damping")}
+        collective = np.full(n_cases, np.nan)
+        status = np.full(n_cases, "ok", dtype=archive.STATUS_DTYPE)
+        airspeeds = np.array([c.flight.airspeed_kt for c in configurations])
+        for j, mode in enumerate(modes):
+            transient = TransientSettings(
+                mode=mode, cycles=_option(settings, "excitation_cycles"),
+                amplitude_deg=DEFAULT_EXCITATION[mode][1] * _option(settings, "amplitude_scale"),
+                settle_revolutions=_option(settings, "settle_revs"),
+                record_revolutions=_option(settings, "record_revs"),
+                steps_per_revolution=int(_option(settings, "steps_per_rev")))
+            result = run_transient_taichi(list(configurations), airspeeds, transient,
+                                          anderson_depth=int(_option(settings, "anderson_depth")))
+            column = CHANNELS.index(MODE_CHANNEL[mode])
+            for b in range(n_cases):
+                if not bool(result.trim_converged[b]):
+                    status[b] = "failed"
+                    continue
+                collective[b] = float(result.collective[b])
+                record = result.channels[b, :, column] - result.trim_channels[b, column]
+                count = min(samples, record.size)
+                history[b, :count, j] = record[:count]
+                if result.status[b] != "ok":
+                    status[b] = "diverged" if result.status[b] == "non-finite" else "failed"
+                identified["frequency"][b, j] = result.frequency_hz[b]
+                identified["damping"][b, j] = result.damping_ratio[b]
+                identified["eigen_frequency"][b, j] = result.eigen_frequency_hz[b]
+                identified["eigen_damping"][b, j] = result.eigen_damping_ratio[b]
+        history[status == "failed"] = np.nan
+        zeta, frequency = identified["damping"], identified["frequency"]
+        decay = zeta * 2.0 * np.pi * frequency / np.sqrt(np.maximum(1.0 - zeta**2, 1e-300))
+        return xr.Dataset(
+            {
+                "tip_response": (("case", "time", "channel"), history, {
+                    "units": "rad" if modes == ("torsion",) else "m",
+                    "long_name": "wing-tip response of the excited mode, relative to the trim"}),
+                "frequency_hz": (("case", "channel"), frequency,
+                                 {"units": "Hz", "long_name": "moving-block frequency (transient)"}),
+                "damping_ratio": (("case", "channel"), zeta,
+                                  {"units": "1", "long_name": "moving-block damping ratio (transient)"}),
+                "decay_rate": (("case", "channel"), decay,
+                               {"units": "s-1", "long_name": "decay rate zeta omega_n (transient)"}),
+                "eigen_frequency": (("case", "channel"), identified["eigen_frequency"],
+                                    {"units": "Hz", "long_name": "eigenanalysis frequency at the trim"}),
+                "eigen_damping_ratio": (("case", "channel"), identified["eigen_damping"],
+                                        {"units": "1", "long_name": "eigenanalysis damping ratio at the trim"}),
+                "trim_collective": (("case",), collective,
+                                    {"units": "rad", "long_name": "trimmed collective at 0.75 R"}),
+                "status": (("case",), status),
+            },
+            coords={"time": ("time", dt * np.arange(samples), {"units": "s", "long_name": "time"}),
+                    "channel": ("channel", np.asarray(modes), {"long_name": "excited wing mode"})},
+        )

@@ -1,0 +1,90 @@
+"""`tiltti run` on the coupled tiltrotor: the ensemble runner end to end (reduced model)."""
+
+from __future__ import annotations
+
+import math
+from pathlib import Path
+
+import numpy as np
+import pytest
+import xarray as xr
+
+from tiltti.config import builtin_model_path
+from tiltti.ensembles.command import RUNNER_FACTORIES, runner_factory
+from tiltti.ensembles.run import run_ensemble
+from tiltti.ensembles.spec import RunSettings, load_spec
+
+
+def _coarse_baseline(folder: Path) -> Path:
+    """The built-in baseline with 2 wing and 2 blade elements and the gimbal locked.
+
+    The gimbal is locked because the estimated free-gimbal baseline has an unstable low-frequency
+    regressive gimbal mode in this model (eigenanalysis: about 0.3 Hz, strongly negative damping),
+    whose growth would swamp the wing-mode decay.
+    """
+    text = builtin_model_path("mtr_baseline").read_text()
+    text = text.replace("locked = false", "locked = true")
+    text = text.replace("elements = 6                # mesh", "elements = 2                # mesh", 1)
+    text = text.replace("elements = 6\nnode_station_m = [0.0, 0.05, 0.06, 0.22, 0.38, 0.54, 0.694]",
+                        "elements = 2")
+    path = folder / "coarse.toml"
+    path.write_text(text)
+    return path
+
+
+SPEC = """
+model = "tiltrotor"
+base = "coarse.toml"
+modes = ["beam"]
+
+[run]
+batch_size = 3
+record_revs = 30
+steps_per_rev = 36
+amplitude_scale = 0.185     # 1 deg of longitudinal cyclic instead of 5.4
+
+[[axis]]
+path = "flight.airspeed_kt"
+values = [5, 80, 140]
+"""
+
+
+def test_settings_are_checked():
+    runner = runner_factory("tiltrotor")()
+    with pytest.raises(ValueError, match="modes \\['twist'\\]"):
+        runner.check_settings(RunSettings(modes=("twist",)))
+    with pytest.raises(ValueError, match="record_revs = 2"):
+        runner.check_settings(RunSettings(modes=("beam",), options=(("record_revs", 2),)))
+    with pytest.raises(ValueError, match="not a tiltrotor option"):
+        runner.check_settings(RunSettings(modes=("beam",), options=(("revs", 2),)))
+    with pytest.raises(ValueError, match="torsion"):
+        runner.check_settings(RunSettings(modes=("beam", "torsion")))
+    assert "tiltrotor" in RUNNER_FACTORIES
+
+
+def test_tiltrotor_ensemble_runs_flags_and_identifies(tmp_path, taichi_runtime):
+    _coarse_baseline(tmp_path)
+    spec_path = tmp_path / "spec.toml"
+    spec_path.write_text(SPEC)
+    out = tmp_path / "out.nc"
+    result = run_ensemble(load_spec(spec_path), runner_factory("tiltrotor")(), out, progress=False)
+    assert result.cases == 3
+    from tiltti.ensembles.archive import read_netcdf
+
+    ds = read_netcdf(out)
+    status = [str(s) for s in ds["status"].values]
+    # 5 kt: no freewheeling state (profile torque exceeds what the wind gives): flagged, all NaN
+    assert status == ["failed", "ok", "ok"]
+    assert np.all(np.isnan(ds["tip_response"].values[0]))
+    response = ds["tip_response"].values[1:, :, 0]
+    # finite over the run; NaN only as the trailing pad up to the common record length
+    finite = np.isfinite(response)
+    assert np.all(finite[:, :1500]) and np.all(np.diff(finite.astype(int), axis=1) <= 0)
+    assert np.nanmax(np.abs(response)) > 1e-5  # it was excited
+    # the moving block on the free decay finds the beam mode of the eigenanalysis at the same
+    # trim: the issue's 0.1 % of critical (measured 0.005 % and 0.02 % at 36 steps/rev)
+    zeta, eigen = ds["damping_ratio"].values[1:, 0], ds["eigen_damping_ratio"].values[1:, 0]
+    np.testing.assert_allclose(zeta, eigen, atol=1e-3)
+    np.testing.assert_allclose(ds["frequency_hz"].values[1:, 0], ds["eigen_frequency"].values[1:, 0],
+                               rtol=1e-2)
+    assert math.radians(15) < ds["trim_collective"].values[1] < ds["trim_collective"].values[2]
