@@ -12,9 +12,10 @@ along as per-case variables, so the archive is a stability result by itself.
 Run options (``[run]`` keys of the spec): ``record_revs`` (50), ``steps_per_rev`` (90),
 ``excitation_cycles`` (5), ``settle_revs`` (1), ``lowest_excitation_hz`` (3: fixes the common
 record length, the excitation lasting at most ``excitation_cycles / lowest_excitation_hz``),
-``amplitude_scale`` (1: times the brief's swashplate amplitudes), ``anderson_depth`` (3: Anderson
-acceleration of the Newton corrections on the constant multiblade iteration matrix, which the
-large beam excitation needs to converge).
+``beam_amplitude_deg`` (5.4, longitudinal cyclic), ``chord_amplitude_deg`` (2, collective),
+``torsion_amplitude_deg`` (0.1, longitudinal cyclic): the physics brief's swashplate amplitudes;
+``anderson_depth`` (3: Anderson acceleration of the Newton corrections on the constant multiblade
+iteration matrix, which large excitations need to converge).
 Cases whose trim does not converge (no freewheeling state below about 13 kt) are ``failed`` with
 an all-NaN history; the others are unaffected.
 """
@@ -39,7 +40,9 @@ OPTIONS: dict[str, tuple[float, float, float]] = {  # name -> (default, lowest, 
     "excitation_cycles": (5.0, 1.0, 50.0),
     "settle_revs": (1.0, 0.0, 50.0),
     "lowest_excitation_hz": (3.0, 0.5, 100.0),
-    "amplitude_scale": (1.0, 1e-3, 1.0),
+    "beam_amplitude_deg": (5.4, 1e-3, 10.0),
+    "chord_amplitude_deg": (2.0, 1e-3, 10.0),
+    "torsion_amplitude_deg": (0.1, 1e-3, 10.0),
     "anderson_depth": (3.0, 0.0, 3.0),
 }
 
@@ -91,7 +94,7 @@ class TiltrotorRunner:
         return int(8 * (samples * 6 * len(settings.modes) + 8 * n * n))
 
     def run_batch(self, configurations: Sequence[Any], settings: RunSettings) -> xr.Dataset:
-        from tiltti.transient import DEFAULT_EXCITATION, MODE_CHANNEL, TransientSettings
+        from tiltti.transient import MODE_CHANNEL, TransientSettings
         from tiltti.transient_taichi import CHANNELS, run_transient_taichi
 
         self.check_settings(settings)
@@ -111,7 +114,7 @@ class TiltrotorRunner:
         for j, mode in enumerate(modes):
             transient = TransientSettings(
                 mode=mode, cycles=_option(settings, "excitation_cycles"),
-                amplitude_deg=DEFAULT_EXCITATION[mode][1] * _option(settings, "amplitude_scale"),
+                amplitude_deg=_option(settings, f"{mode}_amplitude_deg"),
                 settle_revolutions=_option(settings, "settle_revs"),
                 record_revolutions=_option(settings, "record_revs"),
                 steps_per_revolution=int(_option(settings, "steps_per_rev")))

@@ -41,7 +41,7 @@ modes = ["beam"]
 batch_size = 3
 record_revs = 30
 steps_per_rev = 36
-amplitude_scale = 0.185     # 1 deg of longitudinal cyclic instead of 5.4
+beam_amplitude_deg = 1.0    # instead of 5.4: converges with the constant iteration matrix
 
 [[axis]]
 path = "flight.airspeed_kt"
@@ -88,3 +88,18 @@ def test_tiltrotor_ensemble_runs_flags_and_identifies(tmp_path, taichi_runtime):
     np.testing.assert_allclose(ds["frequency_hz"].values[1:, 0], ds["eigen_frequency"].values[1:, 0],
                                rtol=1e-2)
     assert math.radians(15) < ds["trim_collective"].values[1] < ds["trim_collective"].values[2]
+
+
+def test_default_spec_is_installed_and_valid():
+    from tiltti.config import builtin_model_path, load_configuration
+    from tiltti.ensembles.command import DEFAULT_SPEC
+    from tiltti.ensembles.spec import expand_cases
+
+    spec = load_spec(DEFAULT_SPEC)
+    runner = runner_factory(spec.model)()
+    runner.check_settings(spec.run)
+    assert spec.run.modes == ("beam", "chord") and spec.base == "mtr_baseline"
+    cases = expand_cases(spec, load_configuration(builtin_model_path(spec.base)))
+    speeds = [case.configuration.flight.airspeed_kt for case in cases]
+    assert speeds == [0, 25, 50, 75, 100, 125, 150, 175, 200]
+    assert all(case.configuration.gimbal.locked for case in cases)

@@ -19,6 +19,7 @@ COMMAND_MODULES: dict[str, str] = {
     "validate": "tiltti.validation.command",
     "trim": "tiltti.trim_command",
     "eigen": "tiltti.eigen_command",
+    "run": "tiltti.ensembles.command",
     "transient": "tiltti.transient_command",
     "map": "tiltti.ensembles.map_command",
 }
