@@ -15,6 +15,7 @@ BENCHMARK_MODULES: dict[str, str] = {
     "aero": "tiltti.bench_aero",
     "damping": "tiltti.bench_damping",
     "assembly": "tiltti.bench_assembly",
+    "coupled": "tiltti.bench_coupled",
 }
 
 
