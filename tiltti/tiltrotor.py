@@ -195,6 +195,32 @@ def rigid_trim(config: Configuration):
                           rotor_speed=config.rotor.rotor_speed_rpm * 2.0 * math.pi / 60.0)
 
 
+def trim_condition(config: Configuration, airspeed_kt: float, collective_guess_deg: float = 30.0,
+                   collective_deg: float | None = None):
+    """``config`` at ``airspeed_kt``, its coupled model and the axial-flow trim.
+
+    ``collective_deg`` fixes the collective (constant-speed runs at the freewheeling collective);
+    otherwise the freewheeling trim starts from the rigid-blade trim (:func:`rigid_trim`), or from
+    ``collective_guess_deg`` where that has no solution.
+
+    Returns
+    -------
+    (Configuration, CoupledModel, RotorOperation, CoupledTrim)
+    """
+    condition = replaced(config, "flight.airspeed_kt", float(airspeed_kt))
+    model, operation = coupled_model(condition)
+    rigid = rigid_trim(condition)
+    if collective_deg is not None:
+        guess = math.radians(collective_deg)
+    elif bool(rigid.converged[0]):
+        guess = float(rigid.collective[0])
+    else:
+        guess = math.radians(collective_guess_deg)
+    trim: CoupledTrim = trim_axial(model, guess, operation.rotor_speed, operation.radius,
+                                   inflow_guess=float(rigid.induced_velocity[0]))
+    return condition, model, operation, trim
+
+
 def eigenanalysis(
     config: Configuration,
     airspeed_kt: float,
@@ -208,17 +234,8 @@ def eigenanalysis(
     identified by the largest projection ``|phi_i^T M_w x_w|`` of the (mass-normalised)
     eigenvector's wing part on the isolated wing modes.
     """
-    condition = replaced(config, "flight.airspeed_kt", float(airspeed_kt))
-    model, operation = coupled_model(condition)
-    rigid = rigid_trim(condition)
-    if collective_deg is not None:
-        guess = math.radians(collective_deg)
-    elif bool(rigid.converged[0]):
-        guess = float(rigid.collective[0])
-    else:
-        guess = math.radians(collective_guess_deg)
-    trim: CoupledTrim = trim_axial(model, guess, operation.rotor_speed, operation.radius,
-                                   inflow_guess=float(rigid.induced_velocity[0]))
+    condition, model, operation, trim = trim_condition(config, airspeed_kt, collective_guess_deg,
+                                                      collective_deg)
     trimmed = dataclasses.replace(model, aero=dataclasses.replace(model.aero, induced_velocity=trim.induced_velocity))
     system = multiblade_linearization(trimmed, trim, operation.rotor_speed)
     eigenvalues, vectors = np.linalg.eig(state_matrix(system))

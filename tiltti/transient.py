@@ -66,7 +66,7 @@ from dataclasses import dataclass, field
 
 import numpy as np
 
-from tiltti.config import Configuration, replaced
+from tiltti.config import Configuration
 from tiltti.beam import FrameMotion, SectionForces, assemble_beam
 from tiltti.coupled import (
     Controls,
@@ -81,7 +81,6 @@ from tiltti.coupled import (
     residual,
     state_matrix,
     structural_residual,
-    trim_axial,
 )
 from tiltti.damping import DampingEstimate, MovingBlockSettings, moving_block
 from tiltti.integrate import (
@@ -94,7 +93,7 @@ from tiltti.integrate import (
     TimeGrid,
     integrate,
 )
-from tiltti.tiltrotor import WING_MODES, coupled_model, isolated_wing_modes, rigid_trim
+from tiltti.tiltrotor import WING_MODES, isolated_wing_modes, trim_condition
 from tiltti.structure import wing_model
 from tiltti.trim import KNOT
 
@@ -227,17 +226,8 @@ def trimmed_condition(config: Configuration, airspeed_kt: float, collective_gues
 
     The returned model carries the trimmed uniform induced velocity.
     """
-    condition = replaced(config, "flight.airspeed_kt", float(airspeed_kt))
-    model, operation = coupled_model(condition)
-    rigid = rigid_trim(condition)
-    if collective_deg is not None:
-        guess = math.radians(collective_deg)
-    elif bool(rigid.converged[0]):
-        guess = float(rigid.collective[0])
-    else:
-        guess = math.radians(collective_guess_deg)
-    trim = trim_axial(model, guess, operation.rotor_speed, operation.radius,
-                      inflow_guess=float(rigid.induced_velocity[0]))
+    condition, model, operation, trim = trim_condition(config, airspeed_kt, collective_guess_deg,
+                                                      collective_deg)
     if not trim.converged:
         raise ValueError(f"{config.source}: the coupled trim at {airspeed_kt} kt did not converge "
                          f"(scaled residual {trim.residual_norm:.3g} after {trim.iterations} iterations)")
