@@ -411,35 +411,26 @@ def _initial_state(model: Model, q0, qdot0) -> tuple[np.ndarray, np.ndarray]:
 
 
 def _solve_batch(matrices: np.ndarray, rhs: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
-    """Batched ``numpy.linalg.solve``; returns ``(x, singular)`` with per-case singular flags."""
+    """Batched ``numpy.linalg.solve``; returns ``(x, singular)`` with per-case singular flags.
+
+    ``rhs`` is ``[case, n]`` (vectors) or ``[case, n, m]`` (matrices, e.g. the identity for
+    inverses); a singular case gets zeros and its flag.
+    """
+    vector = rhs.ndim == matrices.ndim - 1
+    columns = rhs[..., None] if vector else rhs
     try:
         with np.errstate(all="ignore"):
-            return np.linalg.solve(matrices, rhs[..., None])[..., 0], np.zeros(len(rhs), bool)
+            x = np.linalg.solve(matrices, columns)
+        singular = np.zeros(len(rhs), bool)
     except np.linalg.LinAlgError:
-        x = np.zeros_like(rhs)
+        x = np.zeros(columns.shape)
         singular = np.zeros(len(rhs), bool)
         for b in range(len(rhs)):
             try:
-                x[b] = np.linalg.solve(matrices[b], rhs[b])
+                x[b] = np.linalg.solve(matrices[b], columns[b])
             except np.linalg.LinAlgError:
                 singular[b] = True
-        return x, singular
-
-
-def _solve_batch_matrix(matrices: np.ndarray, rhs: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
-    """:func:`_solve_batch` for matrix right-hand sides ``[case, n, m]`` (inverses: identity)."""
-    try:
-        with np.errstate(all="ignore"):
-            return np.linalg.solve(matrices, rhs), np.zeros(len(rhs), bool)
-    except np.linalg.LinAlgError:
-        x = np.zeros(rhs.shape)
-        singular = np.zeros(len(rhs), bool)
-        for b in range(len(rhs)):
-            try:
-                x[b] = np.linalg.solve(matrices[b], rhs[b])
-            except np.linalg.LinAlgError:
-                singular[b] = True
-        return x, singular
+    return (x[..., 0] if vector else x), singular
 
 
 def _integrate_numpy(model, solver, times, q0, qdot0, newton, save_every, wq, wv):
@@ -505,7 +496,7 @@ def _integrate_numpy(model, solver, times, q0, qdot0, newton, save_every, wq, wv
                 if np.any(new):
                     matrix = (w_q * k + w_qdot * c + w_qddot * m)[new]
                     eye = np.broadcast_to(np.eye(n), matrix.shape)
-                    inverse, singular_new = _solve_batch_matrix(matrix, eye)
+                    inverse, singular_new = _solve_batch(matrix, eye)
                     frozen_inverse[cases[new]] = inverse
                     factored[cases[new][~singular_new]] = True
                     singular[np.flatnonzero(new)[singular_new]] = True
