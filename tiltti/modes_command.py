@@ -2,8 +2,10 @@
 
 CONFIG is a TOML file or the name of a built-in model (``tiltti/data/models``: ``mtr_wing``,
 ``mtr_blade``). For a ``[wing]`` the wing with its pylon is analysed (with its Caughey damping, if
-given); for a ``[rotor]`` with ``[blade]`` one blade in the rotating frame at ``rotor_speed_rpm``,
-and, when ``rotor.fan_plot_rpm`` (or ``--rpm``) gives a speed range, a fan plot with the n/rev lines.
+given); for a ``[rotor]`` with ``[blade]`` one blade in the rotating frame at ``rotor_speed_rpm``
+(with its stiffness-proportional structural damping, if ``blade.structural_damping`` is given:
+the damping column is then that of the damped eigenvalues), and, when ``rotor.fan_plot_rpm``
+(or ``--rpm``) gives a speed range, a fan plot with the n/rev lines.
 ``--set PATH=VALUE`` replaces fields by dotted path (``--set wing.fairings.installed=false`` gives
 the fairings-off wing). Files go to ``--output`` (default: the current folder) as ``NAME_wing_modes.nc``,
 ``NAME_blade_modes.nc`` and ``NAME_blade_fan.png``.
@@ -116,9 +118,18 @@ def run(args) -> int:
         rotor = config.rotor
         model = blade_model(config)
         result = structural_modes(model, count)
-        print(format_modes(result, f"{config.name or stem}: blade at {rotor.rotor_speed_rpm:g} rpm", rotor.rotor_speed_rpm))
+        target = config.blade.structural_damping
+        damped = target is not None and target.damping_ratio > 0.0
+        title = f"{config.name or stem}: blade at {rotor.rotor_speed_rpm:g} rpm"
+        if damped:  # the damping column then holds -Re(lambda) / |lambda| of the damped modes
+            title += (f", structural damping {100 * target.damping_ratio:g} % of critical at "
+                      f"{target.frequency_hz:g} Hz, stiffness-proportional")
+        print(format_modes(result, title, rotor.rotor_speed_rpm))
         dataset = modes_dataset(result, model.dof_kind, model.dof_station_m, _attrs(config, "blade"))
         dataset.attrs["rotor_speed_rpm"] = rotor.rotor_speed_rpm
+        if damped:
+            dataset.attrs["blade_structural_damping"] = (
+                f"stiffness-proportional, damping ratio {target.damping_ratio:g} at {target.frequency_hz:g} Hz")
         speeds = args.rpm or rotor.fan_plot_rpm
         if speeds:
             if args.rpm is not None and (args.rpm[0] < 0 or args.rpm[1] <= args.rpm[0] or args.rpm[2] < 2):

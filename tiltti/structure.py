@@ -13,7 +13,7 @@ Wing (``wing_model``)
     (positive: the shaft, pylon +y, toward the wing root). The span length is unchanged by sweep.
     C is the Caughey series fitted to ``wing.structural_damping`` (none if empty); G = 0.
     ``blade_structural_damping`` gives the blade's optional stiffness-proportional damping matrix
-    (``blade.structural_damping``) for the coupled model.
+    (``blade.structural_damping``) for the coupled model and the isolated blade.
 
 Blade (``blade_model``)
     Blade frame: the hub frame (X radial to the blade, Y lead, Z thrust, rotor turning about +Z)
@@ -21,7 +21,8 @@ Blade (``blade_model``)
     Omega (sin beta_p, 0, cos beta_p) in blade components; the blade root
     sits at the hub radius e along X, i.e. at e (cos beta_p, 0, -sin beta_p). Root pitch (collective)
     adds to the pretwist in the section angle. K holds the centrifugal stiffening and in-plane
-    softening about the centrifugally deflected steady state, G the Coriolis terms.
+    softening about the centrifugally deflected steady state, G the Coriolis terms, C the
+    optional stiffness-proportional blade damping (``blade.structural_damping``).
 
 Stiffness scale factors (``stiffness_scale.flap/lag/torsion/axial``) multiply the tabulated
 stiffnesses; removing the wing fairings scales the faired sections (``Fairings``).
@@ -275,7 +276,13 @@ def blade_structural_damping(config: Configuration) -> np.ndarray | None:
 
 
 def blade_model(config: Configuration, rotor_speed_rpm: float | None = None) -> StructuralModel:
-    """One blade cantilevered at the hub, linearised in the rotating frame (default: ``rotor.rotor_speed_rpm``)."""
+    """One blade cantilevered at the hub, linearised in the rotating frame (default: ``rotor.rotor_speed_rpm``).
+
+    ``damping`` is the blade's optional stiffness-proportional structural damping
+    (:func:`blade_structural_damping`, ``blade.structural_damping``; zero when not set): the same
+    constant matrix as the coupled model's, so at another ``rotor_speed_rpm`` or collective it is
+    not re-fitted (it rests on the stiffness at the nominal speed and zero pitch).
+    """
     if config.rotor is None or config.blade is None:
         raise ValueError(f"{config.source}: blade_model needs [rotor] and [blade] tables")
     rotor = config.rotor
@@ -284,8 +291,10 @@ def blade_model(config: Configuration, rotor_speed_rpm: float | None = None) -> 
     frame = blade_frame(rpm * 2.0 * math.pi / 60.0, rotor.hub_radius_m, math.radians(rotor.precone_deg))
     linear = linearize_beam(mesh, frame)
     kinds, stations = dof_layout(mesh.element_lengths)
+    damping = blade_structural_damping(config)
     return StructuralModel(
-        name=config.name or "blade", mass=linear.mass, damping=np.zeros_like(linear.mass),
+        name=config.name or "blade", mass=linear.mass,
+        damping=np.zeros_like(linear.mass) if damping is None else damping,
         gyroscopic=linear.gyroscopic, stiffness=linear.stiffness, dof_kind=kinds, dof_station_m=stations,
         mesh=mesh, frame=frame, steady_state=linear.steady_state,
     )
