@@ -11,7 +11,10 @@ collective/progressive/regressive by DOF kind and number; rule in tiltti.mode_la
 tracked across airspeed. After the wing-mode table come the modes with negative damping at each
 airspeed (label, Hz, % critical, 1/s; the tracked label where it differs) and the
 ``--least-damped`` others; ``--modes FILE`` writes the full tracked mode table (``.csv``, or
-NetCDF with dimensions ``(airspeed, track)``).
+NetCDF with dimensions ``(airspeed, track)``). With ``--floquet`` (or a nonzero wing-pylon angle)
+the Floquet modes are labelled and tracked the same way, from the dominant harmonic of each mode's
+periodic part (tiltti.periodic.floquet_description); modes whose multiplier is lost in round-off
+(decay above 25 per multiblade period) read "unresolved ...".
 
 This is the cross-check of the transient perturbation method (tiltti.tiltrotor); it is a numpy
 reference, about a minute per airspeed for the MTR-class model (219 DOFs) on one core.
@@ -102,8 +105,8 @@ def run(args) -> int:
         print(line, flush=True)
         rows.append((result, picked))
     results = [row[0] for row in rows if row is not None]
-    # Floquet results carry the wing modes only (no labelled shapes to track)
-    tracks = track_modes(results) if results and not floquet else None
+    # Floquet results are labelled and carry shapes too (tiltti.periodic.floquet_description)
+    tracks = track_modes(results) if results else None
     if tracks is not None:
         _print_modes(results, tracks, max(args.least_damped, 0), args.least_damped_max_hz)
     dataset = _dataset(config, airspeeds, rows)

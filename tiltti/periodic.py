@@ -58,7 +58,10 @@ Helicopter Soc. 46(3), 2001):
 the periodic part ``u(t) = exp(-lambda_0 t) Phi(t) v`` of each Floquet solution is sampled at the
 ``S`` sub-interval ends and ``k`` is its dominant harmonic (of the displacement part), so in axial
 flow (``u`` constant) the exponents are the time-invariant eigenvalues. Wing modes are identified
-as in :func:`tiltti.tiltrotor.eigenanalysis` from that dominant harmonic.
+as in :func:`tiltti.tiltrotor.eigenanalysis` from that dominant harmonic, and every mode is
+labelled from it by the rule of :mod:`tiltti.mode_labels` (:func:`floquet_description`; in axial
+flow the labels are the time-invariant ones, test), so ``tiltti eigen --floquet`` tracks the
+modes across airspeed as the axial path does.
 
 Transient perturbation from the periodic trim
 ---------------------------------------------
@@ -816,12 +819,90 @@ def wing_mode_identification(config, layout: CoupledLayout, mean_mass: np.ndarra
     return assign_wing_modes(projection)
 
 
+#: A Floquet multiplier ``|mu| = exp(Re(lambda) P)`` below ``exp(LOST_MULTIPLIER_LOG)`` is lost
+#: in the round-off of the monodromy matrix (its entries are of order one): neither its exponent
+#: nor its eigenvector means anything (the time-invariant check of tests/test_floquet.py stops
+#: there too). Such modes decay by more than 25 / P (1300 1/s for the MTR class) and play no part
+#: in stability.
+LOST_MULTIPLIER_LOG = -25.0
+#: Prefix of the labels of those modes (:func:`floquet_description`).
+UNRESOLVED = "unresolved"
+
+
+def floquet_description(exponents: np.ndarray, shapes: np.ndarray, period: float, mean_mass: np.ndarray,
+                        partition, rotor_speed: float, wing_index: np.ndarray, wing_share: np.ndarray,
+                        airspeed_kt: float = 0.0, collective: float = 0.0, induced_velocity: float = 0.0,
+                        trim_converged: bool = True):
+    """Floquet modes labelled and prepared for tracking like the time-invariant ones.
+
+    The :class:`tiltti.tiltrotor.Eigenanalysis` of :func:`tiltti.tiltrotor.modal_description`,
+    built from Floquet exponents ``lambda`` (mode,) with ``Im > 0`` and, as eigenvectors, the
+    dominant harmonic of each mode's periodic part in multiblade coordinates ``shapes`` (n, mode)
+    (:attr:`FloquetModes.shapes`: the mode moves as ``Re(u_k e^{lambda t})`` plus its weaker
+    harmonics; in axial flow it is the time-invariant eigenvector, ``u`` being constant). The
+    kinetic-energy metric comes from the multiblade mass averaged over the period
+    (``mean_mass``); labels by :func:`tiltti.mode_labels.mode_labels` with the wing modes
+    ``wing_index`` (beam, chord, torsion; -1 if absent) identified by
+    :func:`wing_mode_identification`. Modes whose multiplier is lost in round-off
+    (:data:`LOST_MULTIPLIER_LOG`) are labelled and numbered apart, ``"unresolved <label>"``, so
+    that they do not shift the numbers of the others.
+
+    Limit: the harmonic rule resolves frequencies within ``S/2`` harmonics of ``2 pi / P``
+    (``S`` sub-intervals; 210 Hz for the MTR class at 8); a mode above that is folded into the band,
+    and its frequency, and hence its label, is that of the folded exponent.
+    """
+    from tiltti.mode_labels import (
+        GROUP_NAMES,
+        NEUTRAL_RATE,
+        energy_weighted_shapes,
+        kinetic_energy_metric,
+        mode_labels,
+        participation,
+    )
+    from tiltti.tiltrotor import WING_MODES, Eigenanalysis
+
+    exponents = np.asarray(exponents, dtype=complex)
+    metric = kinetic_energy_metric(mean_mass, partition)
+    shares = participation(shapes, metric, partition)
+    resolved = exponents.real * period > LOST_MULTIPLIER_LOG
+    label = np.empty(exponents.size, dtype=object)
+    group = np.empty(exponents.size, dtype=object)
+    share = np.zeros(exponents.size)
+    rotating = np.zeros(exponents.size)
+    for subset, prefix in ((np.flatnonzero(resolved), ""), (np.flatnonzero(~resolved), f"{UNRESOLVED} ")):
+        if subset.size == 0:
+            continue
+        position = {int(j): p for p, j in enumerate(subset)}
+        wing = {position[int(j)]: name for j, name in zip(wing_index, WING_MODES) if int(j) in position}
+        part = dataclasses.replace(shares, group=shares.group[subset], wing_kind=shares.wing_kind[subset],
+                                   blade_whirl=shares.blade_whirl[subset], gimbal_whirl=shares.gimbal_whirl[subset])
+        labels = mode_labels(exponents[subset], part, rotor_speed, wing if not prefix else None)
+        label[subset] = [prefix + text for text in labels.label]
+        group[subset] = labels.group
+        share[subset] = labels.participation
+        rotating[subset] = labels.rotating_frequency
+    magnitude = np.abs(exponents)
+    neutral = magnitude < NEUTRAL_RATE
+    decay = -exponents.real
+    return Eigenanalysis(
+        airspeed_kt=float(airspeed_kt), collective=collective, induced_velocity=induced_velocity,
+        trim_converged=trim_converged, frequency_hz=exponents.imag / (2.0 * math.pi),
+        damping_ratio=np.where(neutral, 0.0, decay / np.where(neutral, 1.0, magnitude)),
+        decay_rate=decay, wing_mode_index=np.asarray(wing_index), wing_mode_share=np.asarray(wing_share),
+        eigenvalue=exponents, label=tuple(str(x) for x in label), group=tuple(str(x) for x in group),
+        participation=share, group_participation=shares.group,
+        rotating_frequency_hz=rotating / (2.0 * math.pi),
+        shapes=energy_weighted_shapes(shapes, metric),
+    )
+
+
 @dataclass(frozen=True, eq=False)
 class FloquetAnalysis:
     """Periodic trim and Floquet stability of one condition.
 
     ``result`` is a :class:`tiltti.tiltrotor.Eigenanalysis` (oscillatory modes with positive
-    frequency, sorted, wing modes identified) so that callers treat both analyses alike;
+    frequency, sorted, wing modes identified, every mode labelled and with the energy-weighted
+    shapes for tracking, :func:`floquet_description`) so that callers treat both analyses alike;
     ``trim`` and ``modes`` keep the details; ``wall_time_s`` {"trim", "linearize", "floquet"}.
     """
 
@@ -837,7 +918,8 @@ def floquet_eigenanalysis(config, airspeed_kt: float, collective_guess_deg: floa
     """Periodic trim (:func:`trim_periodic`), periodic linearization and Floquet analysis of
     ``config`` at ``airspeed_kt``: the non-axial counterpart of
     :func:`tiltti.tiltrotor.eigenanalysis` (same seeds: the rigid-blade trim's collective and
-    inflow; ``collective_deg`` fixes the collective at constant speed).
+    inflow; ``collective_deg`` fixes the collective at constant speed), every mode labelled as
+    there (:func:`floquet_description`).
 
     Defaults: 5 collocation points (multiblade harmonics 0, 3 and 6/rev) and 8 sub-intervals.
     Measured on the MTR-class model reduced to 2 + 2 elements, gimbal locked, 100 kt, 10 deg:
@@ -846,7 +928,9 @@ def floquet_eigenanalysis(config, airspeed_kt: float, collective_guess_deg: floa
     import time as wall_clock
 
     from tiltti.config import replaced
-    from tiltti.tiltrotor import Eigenanalysis, collective_start, coupled_model, rigid_trim
+    from tiltti.mode_labels import MultibladePartition
+    from tiltti.structure import dof_layout
+    from tiltti.tiltrotor import collective_start, coupled_model, rigid_trim
 
     clock = wall_clock.perf_counter
     begin = clock()
@@ -863,14 +947,16 @@ def floquet_eigenanalysis(config, airspeed_kt: float, collective_guess_deg: floa
     modes = floquet_of_linearization(system, trim.period)
     positive = np.flatnonzero(modes.exponents.imag > 1e-6)
     positive = positive[np.argsort(modes.exponents.imag[positive])]
-    exponents = modes.exponents[positive]
-    index, share = wing_mode_identification(condition, model.layout, system.mass.mean(axis=(0, 1)),
-                                            modes.shapes[:, positive])
-    result = Eigenanalysis(
+    mean_mass = system.mass.mean(axis=(0, 1))
+    shapes = modes.shapes[:, positive]
+    index, share = wing_mode_identification(condition, model.layout, mean_mass, shapes)
+    wing_kind, _ = dof_layout(model.structure.wing_mesh.element_lengths)
+    blade_kind, _ = dof_layout(model.structure.blade_mesh.element_lengths)
+    result = floquet_description(
+        modes.exponents[positive], shapes, trim.period, mean_mass,
+        MultibladePartition.of(model.layout, wing_kind, blade_kind), operation.rotor_speed, index, share,
         airspeed_kt=float(airspeed_kt), collective=trim.controls.collective,
-        induced_velocity=trim.induced_velocity, trim_converged=trim.converged,
-        frequency_hz=exponents.imag / (2.0 * math.pi), damping_ratio=-exponents.real / np.abs(exponents),
-        decay_rate=-exponents.real, wing_mode_index=index, wing_mode_share=share)
+        induced_velocity=trim.induced_velocity, trim_converged=trim.converged)
     done = clock()
     return FloquetAnalysis(result=result, trim=trim, modes=modes,
                            wall_time_s={"trim": after_trim - begin,
