@@ -18,9 +18,11 @@ mode of the constant-coefficient system, the multiblade ``M, C, K`` averaged ove
 points of one multiblade period (:func:`tiltti.periodic.periodic_linearization` with one
 sub-interval, :func:`tiltti.transient.wing_mode_eigen`), a frequency estimate only.
 
-Limits: the runner option ``refresh_after`` is not passed
-(:func:`tiltti.periodic.transient_from_periodic_trim` steps with ``refresh_after = 0``, the
-constant iteration matrix linearized at the start of the period).
+The runner option ``refresh_after`` reaches the stepping as for the axial cases
+(:func:`tiltti.periodic.transient_from_periodic_trim`, :func:`tiltti.transient_taichi.step_batch`):
+not set, a step that fails on the constant iteration matrix (linearized at the start of the
+period) is retried once with a matrix linearized at its last accepted state; ``n``: also after
+a step of more than ``n`` corrections; 0: never.
 """
 
 from __future__ import annotations
@@ -136,7 +138,8 @@ def prepare_nonaxial_case(configuration: Any, airspeed_kt: float, collective: fl
     return PreparedCase(condition, model, trim, analysis)
 
 
-def run_nonaxial_mode(case: PreparedCase, transient: Any, anderson_depth: int) -> CaseOutcome:
+def run_nonaxial_mode(case: PreparedCase, transient: Any, anderson_depth: int,
+                      refresh_after: int | None = None) -> CaseOutcome:
     """The transient of one mode (``transient.mode``) from the prepared periodic trim.
 
     Parameters
@@ -147,6 +150,9 @@ def run_nonaxial_mode(case: PreparedCase, transient: Any, anderson_depth: int) -
         :class:`tiltti.transient.TransientSettings` of the excited mode (as for the axial cases).
     anderson_depth:
         Anderson acceleration of the stepping's Newton corrections.
+    refresh_after:
+        The runner option of that name: the iteration-matrix refresh fallback
+        (:func:`tiltti.periodic.transient_from_periodic_trim`; ``None``: only for a failed step).
 
     Returns
     -------
@@ -172,7 +178,8 @@ def run_nonaxial_mode(case: PreparedCase, transient: Any, anderson_depth: int) -
         else:
             frequency = averaged_wing_mode_hz(case.condition, case.model, case.trim, transient.mode)
         run = pr.transient_from_periodic_trim(case.model, case.trim, frequency, transient,
-                                              anderson_depth=anderson_depth)
+                                              anderson_depth=anderson_depth,
+                                              refresh_after=None if refresh_after is None else int(refresh_after))
     except _split_on() as error:
         return _failed(f"{type(error).__name__}: {error}", float(case.trim.controls.collective), True)
     return CaseOutcome(True, float(case.trim.controls.collective),
@@ -181,7 +188,8 @@ def run_nonaxial_mode(case: PreparedCase, transient: Any, anderson_depth: int) -
 
 
 def run_nonaxial_case(configuration: Any, airspeed_kt: float, transient: Any, anderson_depth: int,
-                      collective: float | None = None, eigen: bool = True) -> CaseOutcome:
+                      collective: float | None = None, eigen: bool = True,
+                      refresh_after: int | None = None) -> CaseOutcome:
     """:func:`prepare_nonaxial_case` then :func:`run_nonaxial_mode` (one mode of one case)."""
     return run_nonaxial_mode(prepare_nonaxial_case(configuration, airspeed_kt, collective, eigen),
-                             transient, anderson_depth)
+                             transient, anderson_depth, refresh_after)

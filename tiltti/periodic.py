@@ -986,6 +986,8 @@ class PeriodicTransient:
         Newton residual evaluations per step.
     wall_time_s:
         s for the stepping.
+    refreshes:
+        Iteration matrices computed during the stepping (``refresh_after``; 0 without).
     """
 
     status: str
@@ -995,10 +997,12 @@ class PeriodicTransient:
     perturbation: np.ndarray
     evaluations_per_step: float
     wall_time_s: float
+    refreshes: int = 0
 
 
 def transient_from_periodic_trim(model: CoupledModel, trim: PeriodicTrim, frequency_hz: float,
-                                 settings=None, anderson_depth: int = 0) -> PeriodicTransient:
+                                 settings=None, anderson_depth: int = 0,
+                                 refresh_after: int | None = None) -> PeriodicTransient:
     """The transient perturbation method of :func:`tiltti.transient_taichi.run_transient_taichi`
     (same settings, excitation, stepping kernel and moving block) started from the periodic trim
     and its trimmed cyclic instead of the axial trim, which is no steady state in non-axial flow.
@@ -1007,6 +1011,12 @@ def transient_from_periodic_trim(model: CoupledModel, trim: PeriodicTrim, freque
     periodic state (:func:`tiltti.transient_taichi.iteration_matrix_inverse`); in non-axial flow
     it is only approximately constant, so each step iterates to the residual tolerance.
     ``frequency_hz``: the excitation frequency (e.g. the Floquet wing mode's).
+    ``refresh_after``: the matrix-refresh fallback of
+    :func:`tiltti.transient_taichi.step_batch`, with the meaning it has in
+    :func:`tiltti.transient_taichi.run_transient_taichi`: ``None`` (default) the settings'
+    ``max_newton_iterations``, a new matrix (at the last accepted state) only for a step that
+    failed, retried once with it; ``n >= 1`` also after a step of more than ``n`` corrections;
+    0 never.
     """
     import time as wall_clock
 
@@ -1033,10 +1043,13 @@ def transient_from_periodic_trim(model: CoupledModel, trim: PeriodicTrim, freque
     s_inverse = tt.iteration_matrix_inverse([model.layout], linear,
                                             GeneralizedAlpha(settings.rho_inf).tangent_weights(dt))
     tolerance = settings.newton_tolerance * tt.force_scale_batch(batch, q, q_dot)
+    if refresh_after is None:
+        refresh_after = settings.max_newton_iterations
     clock = wall_clock.perf_counter()
     run = tt.step_batch(batch, s_inverse, np.stack([q, q_dot, q_ddot], axis=1), 0.0, dt, n_steps,
                         tolerance, max_iterations=settings.max_newton_iterations,
-                        rho_inf=settings.rho_inf, anderson_depth=anderson_depth)
+                        rho_inf=settings.rho_inf, anderson_depth=anderson_depth,
+                        refresh_after=refresh_after, layouts=[model.layout])
     elapsed = wall_clock.perf_counter() - clock
     times = dt * np.arange(n_steps + 1)
     slot = {"beam": TIP_W, "chord": TIP_V, "torsion": TIP_PHI}[settings.mode]
@@ -1053,4 +1066,4 @@ def transient_from_periodic_trim(model: CoupledModel, trim: PeriodicTrim, freque
     return PeriodicTransient(status=status, frequency_hz=found_f, damping_ratio=found_z, times=times,
                              perturbation=perturbation,
                              evaluations_per_step=float(run.evaluations[0]) / n_steps,
-                             wall_time_s=elapsed)
+                             wall_time_s=elapsed, refreshes=int(run.refreshes[0]))
