@@ -12,9 +12,15 @@ from __future__ import annotations
 import argparse
 import importlib
 import sys
-from collections.abc import Mapping
+from collections.abc import Mapping, Sequence
+from dataclasses import dataclass
 from pathlib import Path
+from typing import Any
 
+import numpy as np
+import xarray as xr
+
+from tiltti import maps
 from tiltti.ensembles.run import EnsembleResult, RunnerFactory, run_ensemble
 from tiltti.ensembles.spec import load_spec
 
@@ -109,7 +115,8 @@ def run_command(args: argparse.Namespace) -> int:
     """``tiltti run``: 0 when the archive is written, 2 for a bad spec or request.
 
     When the archive carries damping (``damping_ratio`` over case and channel, as the tiltrotor
-    runner writes), its stability figures and flutter-speed table follow (``tiltti map``).
+    runner writes), its stability figures and flutter-speed table follow (``tiltti map``), one
+    set per swept design parameter (:func:`stability_figures`).
     """
     try:
         result = _execute(args)
@@ -120,15 +127,119 @@ def run_command(args: argparse.Namespace) -> int:
     return stability_figures(Path(result.output))
 
 
-def stability_figures(archive_path: Path) -> int:
-    """``tiltti map`` on a finished archive that holds damping; 0 when there is none to map."""
-    import xarray as xr
+#: ``long_name`` prefix of the ``case`` coordinates that are spec axes
+#: (:func:`tiltti.ensembles.archive.axis_coordinate`).
+AXIS_LONG_NAME = "configuration field "
 
+
+@dataclass(frozen=True)
+class MapSlice:
+    """The cases of one automatic stability map: ``parameter`` against airspeed, every other
+    swept axis held at its value in ``held`` (``(path, value)`` pairs); ``other_slices``: how many
+    other combinations of the held values also give ``parameter`` two values or more (maps left
+    to ``tiltti map --where``)."""
+
+    parameter: str
+    held: tuple[tuple[str, Any], ...]
+    other_slices: int = 0
+
+    @property
+    def stem_suffix(self) -> str:
+        """``parameter`` as a file-name part (``wing.stiffness_scale.flap`` ->
+        ``wing-stiffness-scale-flap``)."""
+        return "".join(c if c.isalnum() else "-" for c in self.parameter.lower()).strip("-")
+
+    def where(self) -> list[str]:
+        """``held`` as ``tiltti map --where PATH=VALUE`` items."""
+        return [f"{path}={_where_text(value)}" for path, value in self.held]
+
+
+def _plain(value: Any) -> Any:
+    return value.item() if hasattr(value, "item") else value
+
+
+def _where_text(value: Any) -> str:
+    """A coordinate value as ``--where`` text (:func:`tiltti.maps.select_where` parses it back:
+    exact for floats through ``repr``)."""
+    if isinstance(value, bool):
+        return "true" if value else "false"
+    if isinstance(value, float):
+        return repr(value)
+    return str(value)
+
+
+def swept_parameters(dataset: xr.Dataset) -> tuple[str, ...]:
+    """The spec axes of an archive other than airspeed that take more than one value, in the
+    archive's order: its design parameters."""
+    names = []
+    for name, coordinate in dataset.coords.items():
+        if coordinate.dims != ("case",) or name in maps.AIRSPEED_NAMES:
+            continue
+        if not str(coordinate.attrs.get("long_name", "")).startswith(AXIS_LONG_NAME):
+            continue
+        if np.unique(coordinate.values).size > 1:
+            names.append(str(name))
+    return tuple(names)
+
+
+def map_slice(dataset: xr.Dataset, parameter: str, others: Sequence[str]) -> MapSlice | None:
+    """The cases to map ``parameter`` on: the values of the ``others`` (the other swept axes)
+    under which ``parameter`` takes the most values (the first such combination in case order on
+    a tie). A one-at-a-time sweep thus holds the other directions at their reference, where the
+    swept one takes all its values. ``None`` when ``parameter`` never takes two values under one
+    combination (it moves only together with the others, as a zipped pair does)."""
+    counts: dict[tuple, set] = {}
+    columns = [dataset[name].values for name in others]
+    for case, value in enumerate(dataset[parameter].values):
+        key = tuple(_plain(column[case]) for column in columns)
+        counts.setdefault(key, set()).add(_plain(value))
+    best = max(counts, key=lambda key: len(counts[key]))  # the first of the largest: dicts keep order
+    if len(counts[best]) < 2:
+        return None
+    others_mappable = sum(1 for key, values in counts.items() if key != best and len(values) >= 2)
+    return MapSlice(parameter, tuple(zip(others, best)), others_mappable)
+
+
+def stability_figures(archive_path: Path) -> int:
+    """``tiltti map`` on a finished archive that holds damping; 0 when there is none to map.
+
+    Without a swept design parameter (only airspeed varies): one set of figures,
+    ``STEM_damping`` and the flutter-speed table. Otherwise one set per swept parameter
+    (:func:`swept_parameters`), ``STEM_PARAMETER_damping`` and, for a numeric one,
+    ``STEM_PARAMETER_map``, on the cases :func:`map_slice` picks (the held values are printed,
+    with the ``tiltti map`` call for the others); a parameter that never varies alone is said so
+    and skipped. Returns 2 when a map fails, else 0.
+    """
     from tiltti.ensembles import map_command
 
-    with xr.open_dataset(archive_path) as root:
-        if "damping_ratio" not in root.variables:
-            return 0
-    return map_command.run(argparse.Namespace(
-        input=archive_path, group=None, where=[], skip_unreliable=True, airspeed=None,
-        parameter=None, mode=None, variable="damping_ratio", output=archive_path.parent))
+    try:
+        dataset = map_command.read_damping(archive_path)
+    except maps.MapError:
+        return 0  # no damping results: nothing to map
+
+    def draw(parameter: str | None, where: list[str], stem: str | None) -> int:
+        return map_command.run(argparse.Namespace(
+            input=archive_path, group=None, where=where, skip_unreliable=True, airspeed=None,
+            parameter=parameter, mode=None, variable="damping_ratio", output=archive_path.parent,
+            stem=stem))
+
+    parameters = swept_parameters(dataset)
+    if not parameters:
+        return draw(None, [], None)
+    if len(parameters) > 1:
+        print(f"{len(parameters)} swept parameters ({', '.join(parameters)}): one stability map each")
+    code = 0
+    for parameter in parameters:
+        chosen = map_slice(dataset, parameter, [p for p in parameters if p != parameter])
+        if chosen is None:
+            print(f"no stability map against {parameter}: it takes one value only wherever the other "
+                  f"swept axes ({', '.join(p for p in parameters if p != parameter)}) are held, i.e. it "
+                  f"moves together with them")
+            continue
+        if chosen.held:
+            hint = "" if not chosen.other_slices else (
+                f"; {chosen.other_slices} other combination(s) of those: tiltti map {archive_path} "
+                f"--parameter {parameter} --where PATH=VALUE ...")
+            print(f"stability map against {parameter} holding {', '.join(chosen.where())}{hint}")
+        code = max(code, draw(parameter, chosen.where(), f"{archive_path.stem}_{chosen.stem_suffix}"))
+    return code

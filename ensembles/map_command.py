@@ -2,12 +2,13 @@
 
 INPUT is a ``tiltti eigen`` file or an ensemble archive whose damping results sit in a group
 (``--group``; by default the root when it holds ``damping_ratio``, else the group ``damping``).
-Writes ``STEM_damping.png/.pdf`` (damping ratio and decay rate against airspeed, per mode, grouped by
-``--parameter``) and, with a numeric parameter, ``STEM_map.png/.pdf`` (filled contours over airspeed
-and the parameter, the zero-damping line drawn as the flutter boundary), and prints the flutter
-speed of each curve with its bracket. ``--where PATH=VALUE`` keeps the cases with that value of
-another spec axis (repeatable), so that each (parameter, airspeed) is one case;
-``--skip-unreliable`` leaves out estimates with a nonzero ``quality_flag`` (or an unconverged trim).
+Writes ``STEM_damping.png/.pdf`` (``--stem``, default the input's name; damping ratio and decay
+rate against airspeed, per mode, grouped by ``--parameter``) and, with a numeric parameter,
+``STEM_map.png/.pdf`` (filled contours over airspeed and the parameter, the zero-damping line
+drawn as the flutter boundary), and prints the flutter speed of each curve with its bracket.
+``--where PATH=VALUE`` keeps the cases with that value of another spec axis (repeatable), so that
+each (parameter, airspeed) is one case; ``--skip-unreliable`` leaves out estimates with a
+nonzero ``quality_flag`` (or an unconverged trim).
 """
 
 from __future__ import annotations
@@ -95,6 +96,8 @@ def add_parser(subparsers: argparse._SubParsersAction) -> argparse.ArgumentParse
     parser.add_argument("--skip-unreliable", action="store_true",
                         help="leave out damping flagged by its quality_flag or an unconverged trim")
     parser.add_argument("-o", "--output", type=Path, default=Path("."), help="output folder (default .)")
+    parser.add_argument("--stem", default=None,
+                        help="file-name stem of the figures (default: the input's, STEM_damping, STEM_map)")
     parser.set_defaults(func=run)
     return parser
 
@@ -115,7 +118,7 @@ def run(args: argparse.Namespace) -> int:
     title = str(dataset.attrs.get("title") or read_attributes(args.input).get("title") or args.input.name)
     if args.where:
         title += f" ({', '.join(args.where)})"
-    stem = args.output / args.input.stem
+    stem = args.output / (args.stem or args.input.stem)
     print(f"{title}: flutter speeds (zero crossing of {args.variable})")
     print(maps.format_flutter_table(speeds))
     written = [maps.plot_damping_curves(table, Path(f"{stem}_damping"), title=title)]
