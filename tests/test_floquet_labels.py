@@ -55,28 +55,42 @@ def test_floquet_labels_in_axial_flow_are_the_time_invariant_labels(axial_analys
     assert len(floquet.label) == floquet.eigenvalue.size == floquet.shapes.shape[1]
     compared = []
     for j, exponent in enumerate(floquet.eigenvalue):
+        if floquet.label[j].startswith(pr.UNRESOLVED):
+            continue  # multiplier lost in round-off: no eigenvalue to compare with (next test)
         k = int(np.argmin(np.abs(steady.eigenvalue - exponent)))
-        # the same mode: the eigenvalue agreement of tests/test_floquet.py (measured 7e-6), which
-        # leaves out the modes whose multiplier is lost in round-off (labelled "unresolved") and
-        # those above the band the harmonic rule resolves (folded into it: measured 0.2-0.7 off)
-        if abs(steady.eigenvalue[k] - exponent) > 2e-5 * max(abs(exponent), 1.0):
-            continue
-        assert not floquet.label[j].startswith(pr.UNRESOLVED)
+        # the same mode: every resolved exponent is an eigenvalue, also above the S/2 = 4
+        # harmonics of 3/rev the samples resolve (210 Hz; unfolded by the mode's rate): measured
+        # 1.9e-7 of |lambda| up to 675 Hz, bound as tests/test_floquet.py
+        assert abs(steady.eigenvalue[k] - exponent) < 2e-5 * max(abs(exponent), 1.0), exponent
         assert floquet.label[j] == steady.label[k], (exponent, floquet.label[j], steady.label[k])
         assert floquet.group[j] == steady.group[k]
         # the participations come from the mean (Floquet) and the t = 0 (steady) multiblade mass,
         # equal in axial flow but for the linearization noise
         assert floquet.participation[j] == pytest.approx(steady.participation[k], abs=1e-5)  # measured 8e-7
         compared.append(floquet.label[j])
-    # measured: 17 modes, every wing, gimbal and blade label kind of the model among them
-    assert len(compared) >= 15
+    # measured: 25 modes, every wing, gimbal and blade label kind of the model among them
+    assert len(compared) >= 20
     for label in ("wing beam 1", "wing chord 1", "wing torsion 1", "gimbal regressive 1",
                   "gimbal progressive 1", "blade flap collective 1", "blade flap progressive 1",
-                  "blade flap regressive 1", "blade torsion collective 1", "blade lag collective 1"):
+                  "blade flap regressive 1", "blade torsion collective 1", "blade lag collective 1",
+                  "blade torsion collective 2"):  # the last at 306 Hz, above the sampled band
         assert label in compared, label
     # the wing modes of the table are the labelled ones
     for index, name in zip(floquet.wing_mode_index, ("beam", "chord", "torsion")):
         assert floquet.label[index] == f"wing {name} 1"
+
+
+def test_modes_above_the_sampled_band_are_unfolded_by_their_rate(axial_analyses):
+    # 8 sub-intervals sample harmonics -4..3 of the 52.5 Hz multiblade frequency; the blade
+    # torsion 2 modes (288-323 Hz) came out folded to 97-132 Hz before (harmonic k + 8 looks like
+    # k); their rate at t = 0 says by how much: measured within 0.001 harmonic of the eigenvalue
+    modes = axial_analyses[0].modes
+    period = axial_analyses[0].trim.period
+    resolved = modes.exponents.real * period > pr.LOST_MULTIPLIER_LOG
+    harmonic_of_rate = (modes.rate_quotient.imag - modes.exponents.imag) * period / (2.0 * math.pi)
+    assert np.abs(harmonic_of_rate[resolved]).max() < 0.05
+    assert np.abs(modes.harmonic[resolved]).max() > 4  # some were unfolded
+    assert np.abs(modes.exponents.imag[resolved]).max() / (2.0 * math.pi) > 600.0
 
 
 def test_modes_lost_in_round_off_are_labelled_apart(axial_analyses):

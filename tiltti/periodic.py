@@ -57,7 +57,9 @@ the monodromy ``Phi(P)``; its eigenvalues are the Floquet multipliers ``mu``, th
 Helicopter Soc. 46(3), 2001):
 the periodic part ``u(t) = exp(-lambda_0 t) Phi(t) v`` of each Floquet solution is sampled at the
 ``S`` sub-interval ends and ``k`` is its dominant harmonic (of the displacement part), so in axial
-flow (``u`` constant) the exponents are the time-invariant eigenvalues. Wing modes are identified
+flow (``u`` constant) the exponents are the time-invariant eigenvalues. The samples fix ``k``
+modulo ``S`` only: a mode above ``S/2`` harmonics (210 Hz for the MTR class at ``S = 8``) is
+unfolded by its own rate at ``t = 0``, ``x^H x' / x^H x`` of the monodromy eigenvector. Wing modes are identified
 as in :func:`tiltti.tiltrotor.eigenanalysis` from that dominant harmonic, and every mode is
 labelled from it by the rule of :mod:`tiltti.mode_labels` (:func:`floquet_description`; in axial
 flow the labels are the time-invariant ones, test), so ``tiltti eigen --floquet`` tracks the
@@ -696,9 +698,14 @@ class FloquetModes:
     exponents:
         [m] ``ln(mu)/P + i k 2 pi/P`` with ``k`` the dominant harmonic (1/s).
     harmonic:
-        [m] that ``k``.
+        [m] that ``k`` (unfolded by ``rate_quotient`` when given, :func:`floquet_modes`).
     shapes:
         [m_shape, m] the dominant harmonic of each mode's periodic part (columns).
+    rate_quotient:
+        [m] ``x^H x' / x^H x`` of each mode at ``t = 0`` (displacement and velocity halves of the
+        monodromy eigenvector, ``rate_rows`` of :func:`floquet_modes`), 1/s: the exponent the
+        mode's own rate implies, ``lambda_0 + i omega_P`` times its mean harmonic, independent of
+        the sampling; ``None`` when the state has no velocity half given.
     """
 
     period: float
@@ -706,6 +713,7 @@ class FloquetModes:
     exponents: np.ndarray
     harmonic: np.ndarray
     shapes: np.ndarray
+    rate_quotient: np.ndarray | None = None
 
     @property
     def frequency_hz(self) -> np.ndarray:
@@ -721,14 +729,20 @@ class FloquetModes:
         return -self.exponents.real / np.abs(self.exponents)
 
 
-def floquet_modes(transitions: np.ndarray, period: float, shape_rows: slice | None = None) -> FloquetModes:
+def floquet_modes(transitions: np.ndarray, period: float, shape_rows: slice | None = None,
+                  rate_rows: slice | None = None) -> FloquetModes:
     """Floquet modes from the transition matrices at ``S + 1`` equispaced instants of a period
     (:func:`magnus_transitions`; the last is the monodromy matrix).
 
     The harmonic ``k`` of each exponent is the largest DFT component, over the ``S`` instants, of
     ``exp(-lambda_0 t) Phi(t) v`` restricted to ``shape_rows`` (default all rows; the coupled
     model uses the displacement half of the state: the velocity half weighs higher harmonics by
-    their frequency). ``k`` is taken in ``[-S/2, S/2)``.
+    their frequency), taken in ``[-S/2, S/2)``: sampled at ``S`` instants, harmonic ``k + S``
+    looks like ``k``, so a mode above that band is folded into it. ``rate_rows`` (the velocity
+    half, in the order of ``shape_rows``) gives :attr:`FloquetModes.rate_quotient`, which is not
+    folded: ``k`` is then moved by the multiple of ``S`` that brings ``Im(lambda)`` nearest to
+    ``Im(rate_quotient)`` (in axial flow the exponents are then the time-invariant eigenvalues at
+    every frequency, not only in the band; test).
     """
     transitions = np.asarray(transitions)
     count = transitions.shape[0] - 1
@@ -745,8 +759,19 @@ def floquet_modes(transitions: np.ndarray, period: float, shape_rows: slice | No
     harmonic = np.fft.fftfreq(count, d=1.0 / count)[best].astype(int)
     exponents = principal + 1j * harmonic * (2.0 * math.pi / period)
     shapes = spectrum[best, :, np.arange(multipliers.size)].T
+    quotient = None
+    if rate_rows is not None:
+        displacement, rate = vectors[shape_rows], vectors[rate_rows]
+        quotient = (np.einsum("im,im->m", displacement.conj(), rate)
+                    / np.einsum("im,im->m", displacement.conj(), displacement))
+        # unfold: the DFT fixes k modulo S only; the rate says by how many periods of S
+        # harmonics a mode above the band was folded (measured on the reduced baseline: in-band
+        # modes within 0.011 harmonic of their k, folded ones within 0.07 of k - 8 or k - 16)
+        fold = count * np.round((quotient.imag - exponents.imag) / (count * 2.0 * math.pi / period))
+        harmonic = harmonic + fold.astype(int)
+        exponents = principal + 1j * harmonic * (2.0 * math.pi / period)
     return FloquetModes(period=period, multipliers=multipliers, exponents=exponents,
-                        harmonic=harmonic, shapes=shapes)
+                        harmonic=harmonic, shapes=shapes, rate_quotient=quotient)
 
 
 @dataclass(frozen=True)
@@ -796,7 +821,7 @@ def floquet_of_linearization(system: PeriodicLinearization, period: float) -> Fl
             a[s, g] = state_matrix(LinearizedSystem(system.mass[s, g], system.damping[s, g],
                                                     system.stiffness[s, g]))
     transitions = magnus_transitions(a, period / subintervals)
-    return floquet_modes(transitions, period, shape_rows=slice(0, n))
+    return floquet_modes(transitions, period, shape_rows=slice(0, n), rate_rows=slice(n, 2 * n))
 
 
 # ---------------------------------------------------------------------------------------------
@@ -847,9 +872,9 @@ def floquet_description(exponents: np.ndarray, shapes: np.ndarray, period: float
     (:data:`LOST_MULTIPLIER_LOG`) are labelled and numbered apart, ``"unresolved <label>"``, so
     that they do not shift the numbers of the others.
 
-    Limit: the harmonic rule resolves frequencies within ``S/2`` harmonics of ``2 pi / P``
-    (``S`` sub-intervals; 210 Hz for the MTR class at 8); a mode above that is folded into the band,
-    and its frequency, and hence its label, is that of the folded exponent.
+    The exponents should be unfolded (:func:`floquet_modes` with ``rate_rows``, as
+    :func:`floquet_of_linearization` does): a mode above the ``S/2`` harmonics the sampling
+    resolves would otherwise be labelled, and numbered, at its folded frequency.
     """
     from tiltti.mode_labels import (
         GROUP_NAMES,
