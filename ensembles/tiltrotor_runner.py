@@ -125,22 +125,19 @@ def freewheeling_collective(configurations: Sequence[Any], airspeeds_kt: Sequenc
 
     Each configuration is trimmed with ``rotor.drive = "freewheeling"`` exactly as
     :func:`tiltti.transient_taichi.run_transient_taichi` trims a freewheeling case (the rigid-blade
-    trim as the seed, 30 deg where it has none; :func:`tiltti.transient_taichi.trim_axial_batch`),
+    trim as the seed, 30 deg where it has none, continuation above 200 kt;
+    :func:`tiltti.transient_taichi.trim_conditions_batch`),
     so a constant-speed case held at this collective runs at the collective of its freewheeling
     twin. NaN where the freewheeling trim has no solution (below about 13 kt on the baseline).
     """
     from tiltti.config import replaced
-    from tiltti.tiltrotor import coupled_model, rigid_trim
-    from tiltti.transient_taichi import trim_axial_batch
+    from tiltti.tiltrotor import coupled_model
+    from tiltti.transient_taichi import trim_conditions_batch
 
     twins = [replaced(replaced(c, "flight.airspeed_kt", float(v)), "rotor.drive", "freewheeling")
              for c, v in zip(configurations, airspeeds_kt)]
     built = [coupled_model(c) for c in twins]
-    rigid = [rigid_trim(c) for c in twins]
-    seed = [float(r.collective[0]) if bool(r.converged[0]) else math.radians(30.0) for r in rigid]
-    trim = trim_axial_batch([m for m, _ in built], seed, [op.rotor_speed for _, op in built],
-                            [op.radius for _, op in built],
-                            inflow_guess=[float(r.induced_velocity[0]) for r in rigid])
+    trim = trim_conditions_batch(twins, [m for m, _ in built], [op for _, op in built])
     return np.where(np.asarray(trim.converged, dtype=bool), trim.collective, np.nan)
 
 

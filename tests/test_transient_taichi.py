@@ -397,3 +397,29 @@ def test_hover_at_constant_speed_transient_matches_the_eigenanalysis(taichi_runt
     np.testing.assert_array_less(np.abs(result.frequency_hz - result.eigen_frequency_hz),
                                  0.01 * result.eigen_frequency_hz)
     np.testing.assert_array_less(np.abs(result.damping_ratio - result.eigen_damping_ratio), 1e-3)
+
+
+@pytest.mark.slow
+def test_torsion_transient_above_the_trim_continuation_speed_matches_the_eigenanalysis(taichi_runtime):
+    """Issue 6's "flutter speed below 300 kt": the least-damped wing mode of the baseline near
+    300 kt is the wing torsion (eigenanalysis: 0.42 % at 275 kt, 0.24 % at 300 kt). Its free
+    decay after the 0.1 deg cyclic excitation, trimmed by the airspeed continuation
+    (:func:`tiltti.transient_taichi.trim_conditions_batch`: from zero deflection the trim fails
+    there), within 0.01 % of critical of the eigenanalysis at the same trim: the excitation is
+    small, so the decay is near-linear (measured: full baseline, gimbal free, 275 / 300 kt:
+    +0.002 / -0.002 %; reduced form, the root-flexure model of tests/test_trim_continuation.py
+    at 300 kt: +0.004 %). Full form: TILTTI_FULL=1."""
+    from conftest import full_validation
+    from test_trim_continuation import _root_flexure_model
+    from tiltti.transient import TransientSettings
+
+    if full_validation():
+        config, airspeeds = load_configuration(builtin_model_path("mtr_baseline")), [275.0, 300.0]
+    else:
+        config, airspeeds = _root_flexure_model(), [300.0]
+    result = tt.run_transient_taichi([config], airspeeds, TransientSettings(mode="torsion", fit_margin_cycles=4.0))
+    assert all(s == "ok" for s in result.status) and np.all(result.trim_converged)
+    assert np.all(result.eigen_damping_ratio > 0.0)  # no flutter of the torsion mode there
+    np.testing.assert_array_less(np.abs(result.frequency_hz - result.eigen_frequency_hz),
+                                 1e-3 * result.eigen_frequency_hz)
+    np.testing.assert_array_less(np.abs(result.damping_ratio - result.eigen_damping_ratio), 1e-4)

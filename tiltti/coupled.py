@@ -873,6 +873,7 @@ def trim_axial(
     inflow_guess: float | None = None,
     max_collective_step: float = 0.05,
     q_guess: np.ndarray | None = None,
+    stall_iterations: int | None = None,
 ) -> CoupledTrim:
     """Freewheeling (zero shaft torque) or constant-speed steady state in axial flow.
 
@@ -884,7 +885,9 @@ def trim_axial(
     theory ``T = 2 rho A v (V + v)``. Newton with a forward-difference Jacobian, each equation
     scaled by its norm at the start; converged when the scaled residual is below ``tolerance``.
     ``q_guess`` (n,) starts the deflections from a given state instead of zero (its azimuth entry
-    is ignored).
+    is ignored). ``stall_iterations``: give up (not converged) after that many consecutive
+    iterations without a new lowest residual, so that a failing attempt is cheap when another
+    start will be tried (airspeed continuation); ``None`` runs to ``max_iterations``.
     """
     if model.aero is None:
         raise ValueError("trim_axial: the model has no aerodynamics")
@@ -946,6 +949,7 @@ def trim_axial(
     converged, iterations = False, 0
     jac = jacobian(x, f)
     norm = np.max(np.abs(f / scale))
+    best, since_best = norm, 0
     for iterations in range(1, max_iterations + 1):
         delta = np.linalg.solve(jac / scale[:, None], -f / scale)
         if free and abs(delta[-1]) > max_collective_step:
@@ -960,6 +964,9 @@ def trim_axial(
         if new_norm > 0.5 * norm:
             jac = jacobian(x, f)
         norm = new_norm
+        best, since_best = (norm, 0) if norm < best else (best, since_best + 1)
+        if stall_iterations is not None and since_best >= stall_iterations:
+            break
     q, inflow, collective = unpack(x)
     controls = Controls(collective=collective)
     trimmed = _with_inflow(model, inflow)

@@ -270,34 +270,81 @@ def collective_start(rigid, collective_deg: float | None, collective_guess_deg: 
     return math.radians(collective_guess_deg)
 
 
-#: Above this airspeed a trim that fails from zero deflection is retried by continuation.
+#: Above this airspeed a trim that fails from zero deflection is retried by continuation, which
+#: starts from the trim at this airspeed (from zero deflection).
 CONTINUATION_FROM_KT = 200.0
+#: First airspeed step of the continuation (kt); halved after a failed step, grown by half after
+#: one that converged in at most :data:`EASY_TRIM_ITERATIONS`.
+CONTINUATION_STEP_KT = 10.0
+#: The continuation gives up (trim flagged not converged) when its step falls below this (kt).
+CONTINUATION_MIN_STEP_KT = 0.5
+EASY_TRIM_ITERATIONS = 8
+#: A trim attempt that may be retried from another start stops after this many iterations
+#: without a new lowest residual (:func:`tiltti.coupled.trim_axial` ``stall_iterations``).
+STALL_ITERATIONS = 10
 
 
-def _trim_by_continuation(config: Configuration, airspeed_kt: float, collective_deg: float | None,
-                          collective_guess_deg: float, steps: int = 8) -> CoupledTrim:
-    """The axial trim at ``airspeed_kt`` reached in ``steps`` airspeed steps from 80 % of it, each
-    trim starting from the previous elastic state, collective and inflow.
+def _condition_model(config: Configuration, airspeed_kt: float):
+    """``(condition, model, operation)``: ``config`` at ``airspeed_kt`` and its coupled model."""
+    condition = replaced(config, "flight.airspeed_kt", float(airspeed_kt))
+    model, operation = coupled_model(condition)
+    return condition, model, operation
 
-    From zero deflection the trim of the baseline stalls above about 250 kt (Newton diverges,
-    also with a fresh Jacobian every iteration); from the 268.75 kt state it converges at 275 kt
-    in 13 iterations (measured).
+
+def _trim_from_zero(condition: Configuration, model: CoupledModel, operation: RotorOperation,
+                    collective_deg: float | None, collective_guess_deg: float,
+                    stall_iterations: int | None = None) -> CoupledTrim:
+    """The axial trim from zero deflection, seeded by the rigid-blade trim (:func:`rigid_trim`,
+    :func:`collective_start`)."""
+    rigid = rigid_trim(condition)
+    return trim_axial(model, collective_start(rigid, collective_deg, collective_guess_deg),
+                      operation.rotor_speed, operation.radius,
+                      inflow_guess=float(rigid.induced_velocity[0]), stall_iterations=stall_iterations)
+
+
+def trim_by_continuation(config: Configuration, airspeed_kt: float, collective_deg: float | None = None,
+                         collective_guess_deg: float = 30.0,
+                         start_kt: float = CONTINUATION_FROM_KT) -> tuple[CoupledTrim, tuple[float, ...]]:
+    """The axial trim at ``airspeed_kt`` reached by continuation in airspeed from ``start_kt``.
+
+    The trim at ``start_kt`` starts from zero deflection; each later trim starts from the
+    previous one's elastic state, collective and inflow (``trim_axial(q_guess=...)``). The
+    airspeed step starts at :data:`CONTINUATION_STEP_KT`, is halved after a step that does not
+    converge (retried from the last converged state) and grows by half after an easy one; the
+    continuation gives up below :data:`CONTINUATION_MIN_STEP_KT`. Why: from zero deflection the
+    baseline's freewheeling trim stalls above about 250 kt (Newton diverges, also with a fresh
+    Jacobian every iteration; not a static divergence, the tangent stays well conditioned), while
+    from the state 2.5 kt away it converges in 6-8 iterations to 300 kt (measured).
+
+    Returns
+    -------
+    (CoupledTrim, tuple of float)
+        The trim at ``airspeed_kt`` (``converged`` False when the continuation gave up; then the
+        last attempt's state) and the airspeeds (kt) of the converged steps.
     """
-    trim = None
-    for speed in np.linspace(0.8 * airspeed_kt, airspeed_kt, steps + 1):
-        condition = replaced(config, "flight.airspeed_kt", float(speed))
-        model, operation = coupled_model(condition)
-        if trim is None:
-            rigid = rigid_trim(condition)
-            guess, inflow, state = (collective_start(rigid, collective_deg, collective_guess_deg),
-                                    float(rigid.induced_velocity[0]), None)
+    condition, model, operation = _condition_model(config, start_kt)
+    trim = _trim_from_zero(condition, model, operation, collective_deg, collective_guess_deg)
+    path: list[float] = []
+    if not trim.converged:
+        return trim, tuple(path)
+    speed, step, last = float(start_kt), CONTINUATION_STEP_KT, trim
+    path.append(speed)
+    while speed < airspeed_kt:
+        target = min(speed + step, float(airspeed_kt))
+        condition, model, operation = _condition_model(config, target)
+        trim = trim_axial(model, last.controls.collective, operation.rotor_speed, operation.radius,
+                          inflow_guess=last.induced_velocity, q_guess=last.q,
+                          stall_iterations=STALL_ITERATIONS)
+        if trim.converged:
+            speed, last = target, trim
+            path.append(speed)
+            if trim.iterations <= EASY_TRIM_ITERATIONS:
+                step *= 1.5
         else:
-            guess, inflow, state = trim.controls.collective, trim.induced_velocity, trim.q
-        trim = trim_axial(model, guess, operation.rotor_speed, operation.radius, inflow_guess=inflow,
-                          q_guess=state)
-        if not trim.converged:
-            break
-    return trim
+            step *= 0.5
+            if step < CONTINUATION_MIN_STEP_KT:
+                break
+    return trim, tuple(path)
 
 
 def trim_condition(config: Configuration, airspeed_kt: float, collective_guess_deg: float = 30.0,
@@ -306,20 +353,19 @@ def trim_condition(config: Configuration, airspeed_kt: float, collective_guess_d
 
     ``collective_deg`` fixes the collective (constant-speed runs at the freewheeling collective);
     otherwise the freewheeling trim starts from the rigid-blade trim (:func:`rigid_trim`), or from
-    ``collective_guess_deg`` where that has no solution.
+    ``collective_guess_deg`` where that has no solution. Above :data:`CONTINUATION_FROM_KT` a trim
+    that fails from zero deflection is retried by :func:`trim_by_continuation`.
 
     Returns
     -------
     (Configuration, CoupledModel, RotorOperation, CoupledTrim)
     """
-    condition = replaced(config, "flight.airspeed_kt", float(airspeed_kt))
-    model, operation = coupled_model(condition)
-    rigid = rigid_trim(condition)
-    guess = collective_start(rigid, collective_deg, collective_guess_deg)
-    trim: CoupledTrim = trim_axial(model, guess, operation.rotor_speed, operation.radius,
-                                   inflow_guess=float(rigid.induced_velocity[0]))
-    if not trim.converged and airspeed_kt > CONTINUATION_FROM_KT:
-        trim = _trim_by_continuation(config, float(airspeed_kt), collective_deg, collective_guess_deg)
+    condition, model, operation = _condition_model(config, airspeed_kt)
+    high_speed = airspeed_kt > CONTINUATION_FROM_KT
+    trim = _trim_from_zero(condition, model, operation, collective_deg, collective_guess_deg,
+                           stall_iterations=STALL_ITERATIONS if high_speed else None)
+    if not trim.converged and high_speed:
+        trim, _ = trim_by_continuation(config, float(airspeed_kt), collective_deg, collective_guess_deg)
     return condition, model, operation, trim
 
 

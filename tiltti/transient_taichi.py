@@ -99,7 +99,7 @@ from __future__ import annotations
 import dataclasses
 import math
 from dataclasses import dataclass
-from typing import Sequence
+from typing import Any, Sequence
 
 import numpy as np
 
@@ -204,6 +204,7 @@ def trim_axial_batch(
     max_iterations: int = 60,
     inflow_guess=None,
     max_collective_step: float = 0.05,
+    q_guess: np.ndarray | None = None,
 ) -> BatchTrim:
     """:func:`tiltti.coupled.trim_axial` of B models at once on the Taichi residual.
 
@@ -216,6 +217,10 @@ def trim_axial_batch(
         ``aero.induced_velocity``.
     tolerance, max_iterations, max_collective_step:
         As :func:`tiltti.coupled.trim_axial` (scaled residual max-norm, iteration limit, rad).
+    q_guess:
+        ``None`` (start from zero deflection) or ``[B, >= max n]``: each case's starting state,
+        as ``trim_axial(q_guess=...)`` (azimuth entry ignored; the residual scale stays the one at
+        zero deflection).
 
     Returns
     -------
@@ -304,7 +309,7 @@ def trim_axial_batch(
         if free[b]:
             xb[keep[b].size + 1] = collective0[b]
         x.append(xb)
-    first = equations(range(n_cases), x, [True] * n_cases)
+    first = equations(range(n_cases), x, [q_guess is None] * n_cases)
     f = [first[b][0] for b in range(n_cases)]
     jac = [first[b][1] for b in range(n_cases)]
     scale = []
@@ -312,6 +317,13 @@ def trim_axial_batch(
         s = np.full(f[b].size, max(np.abs(f[b][:-1]).max(), 1e-12))
         s[-1] = max(abs(f[b][-1]), density[b] * area[b] * (airspeed[b] + 1.0) ** 2)
         scale.append(s)
+    if q_guess is not None:  # scale at zero deflection (above), iteration from the given state
+        guess = np.asarray(q_guess, dtype=float)
+        for b in range(n_cases):
+            x[b][: keep[b].size] = guess[b, keep[b]]
+        first = equations(range(n_cases), x, [True] * n_cases)
+        f = [first[b][0] for b in range(n_cases)]
+        jac = [first[b][1] for b in range(n_cases)]
     norm = np.array([np.max(np.abs(f[b] / scale[b])) for b in range(n_cases)])
     converged = np.zeros(n_cases, bool)
     iterations = np.zeros(n_cases, int)
@@ -350,6 +362,64 @@ def trim_axial_batch(
                        for b in range(n_cases)])
     return BatchTrim(q=q, q_dot=q_dot, collective=collective, induced_velocity=inflow, thrust=thrust,
                      converged=converged, iterations=iterations, residual_norm=norm)
+
+
+def trim_conditions_batch(conditions: Sequence[Any], models: Sequence[CoupledModel],
+                          operations: Sequence[Any], collective=None) -> BatchTrim:
+    """The axial trims of a batch of conditions, as a run starts them.
+
+    Each case is seeded by its rigid-blade freewheeling trim (:func:`tiltti.tiltrotor.rigid_trim`;
+    30 deg where it has none) and trimmed from zero deflection by :func:`trim_axial_batch`. A
+    constant-speed case with a finite ``collective[b]`` (rad) is held at it. A case above
+    :data:`tiltti.tiltrotor.CONTINUATION_FROM_KT` whose trim fails is reached by the numpy
+    airspeed continuation (:func:`tiltti.tiltrotor.trim_by_continuation`) and its batched trim
+    restarted from that state, so that every case's trim is the Taichi residual's.
+
+    Parameters
+    ----------
+    conditions:
+        B :class:`tiltti.config.Configuration` at their airspeeds.
+    models, operations:
+        Their coupled models and :class:`tiltti.tiltrotor.RotorOperation`.
+    collective:
+        ``None`` or ``[B]`` rad (NaN: trimmed as without it).
+    """
+    from tiltti.tiltrotor import CONTINUATION_FROM_KT, rigid_trim, trim_by_continuation
+
+    models = list(models)
+    speed = [op.rotor_speed for op in operations]
+    radius = [op.radius for op in operations]
+    rigid = [rigid_trim(c) for c in conditions]
+    seed = np.array([float(r.collective[0]) if bool(r.converged[0]) else math.radians(30.0) for r in rigid])
+    if collective is not None:  # constant speed at a given collective (the trim keeps it fixed)
+        given = np.broadcast_to(np.asarray(collective, dtype=float), seed.shape)
+        held = np.isfinite(given) & np.array([not m.structure.freewheeling for m in models])
+        seed = np.where(held, given, seed)
+    else:
+        held = np.zeros(seed.shape, bool)
+    trim = trim_axial_batch(models, seed, speed, radius, inflow_guess=[float(r.induced_velocity[0]) for r in rigid])
+    airspeed_kt = np.array([c.flight.airspeed_kt for c in conditions])
+    retry = np.flatnonzero(~np.asarray(trim.converged, bool) & (airspeed_kt > CONTINUATION_FROM_KT))
+    if retry.size == 0:
+        return trim
+    starts = [trim_by_continuation(conditions[b], float(airspeed_kt[b]),
+                                   math.degrees(seed[b]) if held[b] else None)[0] for b in retry]
+    found = [k for k, start in enumerate(starts) if start.converged]
+    if not found:
+        return trim
+    again = retry[found]
+    width = trim.q.shape[1]
+    guess = np.zeros((again.size, width))
+    for row, k in enumerate(found):
+        guess[row, : starts[k].q.size] = starts[k].q
+    redo = trim_axial_batch([models[b] for b in again], [starts[k].controls.collective for k in found],
+                            [speed[b] for b in again], [radius[b] for b in again],
+                            inflow_guess=[starts[k].induced_velocity for k in found], q_guess=guess)
+    fields = {name: np.array(getattr(trim, name), copy=True) for name in
+              ("q", "q_dot", "collective", "induced_velocity", "thrust", "converged", "iterations", "residual_norm")}
+    for name, values in fields.items():
+        values[again] = getattr(redo, name)[:, : values.shape[1]] if values.ndim == 2 else getattr(redo, name)
+    return BatchTrim(**fields)
 
 
 def pack_trimmed(models: Sequence[CoupledModel], trim: BatchTrim,
@@ -956,7 +1026,7 @@ def run_transient_taichi(configs: Sequence, airspeeds_kt, settings=None,
 
     from tiltti.coupled import LinearizedSystem
     from tiltti.damping import MovingBlockSettings, moving_block
-    from tiltti.tiltrotor import WING_MODES, coupled_model, rigid_trim
+    from tiltti.tiltrotor import WING_MODES, coupled_model
     from tiltti.transient import MODE_CHANNEL, TransientSettings, wing_mode_eigen
     from tiltti.config import replaced
 
@@ -975,15 +1045,7 @@ def run_transient_taichi(configs: Sequence, airspeeds_kt, settings=None,
     speed = np.array([op.rotor_speed for _, op in built])
     if not np.allclose(speed, speed[0], rtol=1e-12, atol=0.0):
         raise ValueError(f"run_transient_taichi: rotor speeds {speed} differ; a batch shares one time step")
-    rigid = [rigid_trim(c) for c in conditions]
-    seed_collective = np.array([float(r.collective[0]) if bool(r.converged[0]) else math.radians(30.0)
-                                for r in rigid])
-    if collective is not None:  # constant speed at a given collective (the trim keeps it fixed)
-        given = np.broadcast_to(np.asarray(collective, dtype=float), seed_collective.shape)
-        held = np.isfinite(given) & np.array([not m.structure.freewheeling for m in models])
-        seed_collective = np.where(held, given, seed_collective)
-    trim = trim_axial_batch(models, seed_collective, speed, [op.radius for _, op in built],
-                            inflow_guess=[float(r.induced_velocity[0]) for r in rigid])
+    trim = trim_conditions_batch(conditions, models, [op for _, op in built], collective)
     after_trim = clock()
     n_cases = len(models)
     layouts = [m.layout for m in models]

@@ -1,0 +1,107 @@
+"""Airspeed continuation of the elastic freewheeling trim (``tiltti.tiltrotor.trim_by_continuation``).
+
+The model: the baseline with one wing element and a two-element blade whose first element is the
+6 cm root flexure. Like the full baseline (whose six-element blade trims from zero deflection only
+to about 250 kt), its freewheeling trim from zero deflection fails at 300 kt, while it converges
+at 280 kt and below (measured: 14-21 iterations at 220-280 kt). Each trim takes a few seconds.
+"""
+
+from __future__ import annotations
+
+import math
+
+import numpy as np
+import pytest
+
+from tiltti.config import builtin_model_path, load_configuration, replaced
+from tiltti.tiltrotor import (
+    CONTINUATION_FROM_KT,
+    STALL_ITERATIONS,
+    _trim_from_zero,
+    coupled_model,
+    trim_by_continuation,
+    trim_condition,
+)
+
+
+def _root_flexure_model() -> object:
+    config = load_configuration(builtin_model_path("mtr_baseline"))
+    config = replaced(config, "wing.elements", 1)
+    config = replaced(config, "blade.node_station_m", [])
+    config = replaced(config, "blade.elements", 2)
+    return replaced(config, "blade.node_station_m", [0.0, 0.06, 0.694])
+
+
+@pytest.fixture(scope="module")
+def config():
+    return _root_flexure_model()
+
+
+@pytest.fixture(scope="module")
+def continued(config):
+    """The 300 kt trim reached from 200 kt (the default start) and from 260 kt."""
+    return trim_by_continuation(config, 300.0), trim_by_continuation(config, 300.0, start_kt=260.0)
+
+
+def test_trim_from_zero_fails_at_300_kt_and_the_stall_exit_stops_it_early(config):
+    # the premise of the continuation: a start from zero deflection that does not converge; with
+    # stall_iterations it stops after that many iterations without a new lowest residual instead
+    # of running to the 60-iteration limit
+    condition = replaced(config, "flight.airspeed_kt", 300.0)
+    model, operation = coupled_model(condition)
+    trim = _trim_from_zero(condition, model, operation, None, 30.0, stall_iterations=STALL_ITERATIONS)
+    assert not trim.converged
+    assert STALL_ITERATIONS <= trim.iterations < 60
+    assert trim.residual_norm > 1e-6
+
+
+def test_continuation_converges_where_zero_deflection_fails(continued):
+    (trim, path), _ = continued
+    assert trim.converged and trim.residual_norm < 1e-9
+    assert path[0] == CONTINUATION_FROM_KT and path[-1] == 300.0
+    assert np.all(np.diff(path) > 0.0)
+    # the freewheeling collective rises with airspeed (a windmilling rotor, 67.0 deg for rigid
+    # blades at 300 kt; blade twist under load adds about 2.7 deg here)
+    assert 68.0 < math.degrees(trim.controls.collective) < 72.0
+
+
+def test_continuation_finds_the_same_state_from_two_starting_airspeeds(continued):
+    # two different paths (200 -> 300 kt and 260 -> 300 kt, different steps) end on the same
+    # solution: the branch is unique there, not an artefact of the path. Tolerance: both residuals
+    # are below 1e-9 of their scale; the states then agree to about 1e-9 of the largest deflection
+    (first, path_a), (second, path_b) = continued
+    assert path_a != path_b
+    assert second.converged
+    scale = np.abs(first.q).max()
+    np.testing.assert_allclose(second.q, first.q, rtol=0.0, atol=1e-8 * scale)
+    assert second.controls.collective == pytest.approx(first.controls.collective, abs=1e-9)
+    assert second.induced_velocity == pytest.approx(first.induced_velocity, rel=1e-7, abs=1e-9)
+
+
+def test_trim_condition_falls_back_to_the_continuation(config, continued):
+    (expected, _), _ = continued
+    _, _, _, trim = trim_condition(config, 300.0)
+    assert trim.converged
+    np.testing.assert_allclose(trim.q, expected.q, rtol=0.0, atol=1e-8 * np.abs(expected.q).max())
+
+
+def test_batched_trims_fall_back_to_the_continuation(config, continued, taichi_runtime):
+    # the batch trims 280 kt from zero deflection and fails at 300 kt; the 300 kt case restarts
+    # from the numpy continuation state. The Taichi residual equals the numpy one to round-off
+    # (tests/test_coupled_taichi.py), so both end on the same state to the trim tolerance
+    from tiltti.transient_taichi import trim_conditions_batch
+
+    (expected, _), _ = continued
+    conditions = [replaced(config, "flight.airspeed_kt", v) for v in (280.0, 300.0)]
+    built = [coupled_model(c) for c in conditions]
+    models = [m for m, _ in built]
+    trim = trim_conditions_batch(conditions, models, [op for _, op in built])
+    assert trim.converged.tolist() == [True, True]
+    n = models[1].layout.n_dofs
+    np.testing.assert_allclose(trim.q[1, :n], expected.q, rtol=0.0, atol=1e-8 * np.abs(expected.q).max())
+    assert trim.collective[1] == pytest.approx(expected.controls.collective, abs=1e-9)
+    # the case that trims from zero is untouched by its neighbour's fallback: bit-identical to
+    # its trim alone (each case's Newton iteration is its own)
+    single = trim_conditions_batch(conditions[:1], models[:1], [built[0][1]])
+    np.testing.assert_array_equal(trim.q[0], single.q[0])
+    assert trim.collective[0] == single.collective[0]
