@@ -34,7 +34,7 @@ its periodic trim instead (:mod:`tiltti.ensembles.tiltrotor_nonaxial`: :mod:`til
 trim and transient with the same settings, the same archive fields); its eigen frequency and
 damping are the Floquet analysis's with ``nonaxial_eigen`` (true, the default), NaN with false.
 A non-axial case whose periodic trim does not converge, or that the moving block rejects, is
-``failed`` alone (``refresh_after`` does not apply to it). A batch in which one case cannot be reduced (the
+``failed`` alone (``refresh_after`` reaches its stepping as an axial case's). A batch in which one case cannot be reduced (the
 moving block rejects its record, for example fewer cycles than a block needs, or a singular
 linear solve) is split in halves and run again until that case is alone; it is then ``failed``
 (:func:`run_cases`), so one such case costs about one more run of its batch instead of the batch.
@@ -307,7 +307,8 @@ class TiltrotorRunner:
                 for b, outcome in zip(axial, ran):
                     outcomes[b] = outcome
             for b, case in prepared.items():
-                outcomes[b] = nonaxial.run_nonaxial_mode(case, transient, int(_option(settings, "anderson_depth")))
+                outcomes[b] = nonaxial.run_nonaxial_mode(case, transient, int(_option(settings, "anderson_depth")),
+                                                         _optional(settings, "refresh_after"))
             for b, outcome in enumerate(outcomes):
                 if outcome is None or not outcome.trim_converged or without_collective[b]:
                     status[b] = "failed"

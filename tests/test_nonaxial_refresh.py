@@ -14,8 +14,13 @@ from __future__ import annotations
 import pytest
 
 from tiltti import periodic as pr
+from tiltti.ensembles.spec import RunSettings
 from tiltti.transient import TransientSettings
 from test_tiltrotor_nonaxial import _small
+
+#: the runner options of the provoked stall (the record must hold the moving block's window)
+OPTIONS = (("record_revs", 40), ("steps_per_rev", 36), ("anderson_depth", 3),
+           ("beam_amplitude_deg", 5.4), ("nonaxial_eigen", False))
 
 def _settings() -> TransientSettings:
     return TransientSettings(mode="beam", amplitude_deg=5.4, cycles=5.0, settle_revolutions=1.0,
@@ -49,3 +54,17 @@ def test_refresh_fallback_rescues_a_stalled_yawed_transient(prepared):
     assert fallback.damping_ratio == pytest.approx(deeper.damping_ratio, abs=1e-5)
     assert fallback.frequency_hz == pytest.approx(deeper.frequency_hz, rel=1e-4)
 
+
+def test_runner_option_reaches_the_yawed_case(taichi_runtime):
+    # through the runner: not set, the yawed case gets the fallback and its damping; set to 0
+    # (never refresh) the same case stalls and is failed alone
+    from tiltti.ensembles.command import runner_factory
+
+    runner = runner_factory("tiltrotor")()
+    config = _small(5.0)
+    default = runner.run_batch([config], RunSettings(modes=("beam",), options=OPTIONS))
+    never = runner.run_batch([config], RunSettings(modes=("beam",),
+                                                   options=OPTIONS + (("refresh_after", 0),)))
+    assert str(default["status"].values[0]) == "ok"
+    assert 0.01 < float(default["damping_ratio"].values[0, 0]) < 0.03  # measured 0.01542
+    assert str(never["status"].values[0]) == "failed"
