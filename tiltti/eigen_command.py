@@ -109,6 +109,7 @@ def run(args) -> int:
     tracks = track_modes(results) if results else None
     if tracks is not None:
         _print_modes(results, tracks, max(args.least_damped, 0), args.least_damped_max_hz)
+        _print_flutter(results, tracks)
     dataset = _dataset(config, airspeeds, rows)
     output = args.output or Path(f"{Path(args.config).stem}_eigen.nc")
     dataset.to_netcdf(output)
@@ -166,6 +167,54 @@ def _print_modes(results, tracks, least_damped: int, max_hz: float) -> None:
             print(f"{result.airspeed_kt:6.1f} kt:")
             for j in stable[:least_damped]:
                 print("  " + _mode_line(result, j, tracked.get(j)))
+
+
+def flutter_summary(results, tracks) -> list[tuple[str, object]]:
+    """The flutter crossing (:func:`tiltti.maps.flutter_speed` of the damping ratio) of every
+    tracked mode that is unstable somewhere in the sweep, lowest flutter speed first, and of the
+    wing modes whatever their state.
+
+    A neutral mode (the freewheeling rotor's azimuth root, ``|lambda|`` below
+    :data:`tiltti.mode_labels.NEUTRAL_RATE`) has no sign of damping and is left out.
+
+    Returns
+    -------
+    list of (track label, FlutterCrossing)
+    """
+    from tiltti.maps import FLUTTER, UNSTABLE_AT_START, flutter_speed
+    from tiltti.mode_labels import NEUTRAL_RATE
+
+    speeds = np.array([r.airspeed_kt for r in results])
+    rows = []
+    for t, label in enumerate(tracks.label):
+        damping = np.full(speeds.size, np.nan)
+        for a, result in enumerate(results):
+            j = int(tracks.index[a, t])
+            if j >= 0 and abs(result.eigenvalue[j]) >= NEUTRAL_RATE:
+                damping[a] = result.damping_ratio[j]
+        crossing = flutter_speed(speeds, damping)
+        if crossing.status in (FLUTTER, UNSTABLE_AT_START) or label.startswith("wing "):
+            rows.append((label, crossing))
+    first = {FLUTTER: 0, UNSTABLE_AT_START: 0}
+    return sorted(rows, key=lambda row: (first.get(row[1].status, 1),
+                                         row[1].speed_kt if row[1].speed_kt is not None else 0.0))
+
+
+def _print_flutter(results, tracks) -> None:
+    from tiltti.maps import FLUTTER, STABLE, UNSTABLE_AT_START
+
+    print("flutter speed by tracked mode (zero crossing of the damping ratio, linear between points)")
+    for label, crossing in flutter_summary(results, tracks):
+        if crossing.status == FLUTTER:
+            low, high = crossing.bracket_kt
+            text = f"{crossing.speed_kt:.1f} kt (between {low:g} and {high:g} kt)"
+        elif crossing.status == UNSTABLE_AT_START:
+            text = f"unstable at {crossing.range_kt[0]:g} kt already"
+        elif crossing.status == STABLE:
+            text = f"none in {crossing.range_kt[0]:g}-{crossing.range_kt[1]:g} kt"
+        else:
+            text = "no data"
+        print(f"{label:>30}: {text}")
 
 
 MODE_COLUMNS = ("airspeed_kt", "track", "track_label", "label", "group", "participation", "frequency_hz",
