@@ -284,6 +284,14 @@ EASY_TRIM_ITERATIONS = 8
 STALL_ITERATIONS = 10
 
 
+def continuation_step(step_kt: float, converged: bool, iterations: int) -> float:
+    """The next airspeed step (kt) of a trim continuation after an attempt at ``step_kt``: halved
+    after a failure, grown by half after a trim that took at most :data:`EASY_TRIM_ITERATIONS`."""
+    if not converged:
+        return 0.5 * step_kt
+    return 1.5 * step_kt if iterations <= EASY_TRIM_ITERATIONS else step_kt
+
+
 def _condition_model(config: Configuration, airspeed_kt: float):
     """``(condition, model, operation)``: ``config`` at ``airspeed_kt`` and its coupled model."""
     condition = replaced(config, "flight.airspeed_kt", float(airspeed_kt))
@@ -309,9 +317,9 @@ def trim_by_continuation(config: Configuration, airspeed_kt: float, collective_d
 
     The trim at ``start_kt`` starts from zero deflection; each later trim starts from the
     previous one's elastic state, collective and inflow (``trim_axial(q_guess=...)``). The
-    airspeed step starts at :data:`CONTINUATION_STEP_KT`, is halved after a step that does not
-    converge (retried from the last converged state) and grows by half after an easy one; the
-    continuation gives up below :data:`CONTINUATION_MIN_STEP_KT`. Why: from zero deflection the
+    airspeed step starts at :data:`CONTINUATION_STEP_KT` and follows :func:`continuation_step`
+    (a failed step is retried shorter from the last converged state); the continuation gives up
+    below :data:`CONTINUATION_MIN_STEP_KT`. Why: from zero deflection the
     baseline's freewheeling trim stalls above about 250 kt (Newton diverges, also with a fresh
     Jacobian every iteration; not a static divergence, the tangent stays well conditioned), while
     from the state 2.5 kt away it converges in 6-8 iterations to 300 kt (measured).
@@ -338,12 +346,9 @@ def trim_by_continuation(config: Configuration, airspeed_kt: float, collective_d
         if trim.converged:
             speed, last = target, trim
             path.append(speed)
-            if trim.iterations <= EASY_TRIM_ITERATIONS:
-                step *= 1.5
-        else:
-            step *= 0.5
-            if step < CONTINUATION_MIN_STEP_KT:
-                break
+        step = continuation_step(step, trim.converged, trim.iterations)
+        if step < CONTINUATION_MIN_STEP_KT:
+            break
     return trim, tuple(path)
 
 

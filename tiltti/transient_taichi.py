@@ -364,16 +364,103 @@ def trim_axial_batch(
                      converged=converged, iterations=iterations, residual_norm=norm)
 
 
+_TRIM_FIELDS = ("q", "q_dot", "collective", "induced_velocity", "thrust", "converged", "iterations",
+                "residual_norm")
+
+
+def _seeded_trim(conditions: Sequence[Any], models: Sequence[CoupledModel], operations: Sequence[Any],
+                 collective=None) -> BatchTrim:
+    """:func:`trim_axial_batch` from zero deflection, each case seeded by its rigid-blade
+    freewheeling trim (:func:`tiltti.tiltrotor.rigid_trim`; 30 deg where it has none); a
+    constant-speed case with a finite ``collective[b]`` (rad) is held at it."""
+    from tiltti.tiltrotor import rigid_trim
+
+    rigid = [rigid_trim(c) for c in conditions]
+    seed = np.array([float(r.collective[0]) if bool(r.converged[0]) else math.radians(30.0) for r in rigid])
+    if collective is not None:  # constant speed at a given collective (the trim keeps it fixed)
+        given = np.broadcast_to(np.asarray(collective, dtype=float), seed.shape)
+        held = np.isfinite(given) & np.array([not m.structure.freewheeling for m in models])
+        seed = np.where(held, given, seed)
+    return trim_axial_batch(list(models), seed, [op.rotor_speed for op in operations],
+                            [op.radius for op in operations],
+                            inflow_guess=[float(r.induced_velocity[0]) for r in rigid])
+
+
+def _put_rows(fields: dict[str, np.ndarray], rows: np.ndarray, trim: BatchTrim,
+              from_rows: np.ndarray | None = None) -> None:
+    """Copy rows ``from_rows`` (default: all) of ``trim`` into rows ``rows`` of ``fields``."""
+    pick = slice(None) if from_rows is None else from_rows
+    for name, values in fields.items():
+        source = np.asarray(getattr(trim, name))[pick]
+        if values.ndim == 2:
+            values[rows, : source.shape[1]] = source
+            values[rows, source.shape[1]:] = 0.0
+        else:
+            values[rows] = source
+
+
+def trim_by_continuation_batch(conditions: Sequence[Any], collective=None) -> BatchTrim:
+    """:func:`tiltti.tiltrotor.trim_by_continuation` of B conditions at once on the Taichi residual.
+
+    Every case starts from its trim at :data:`tiltti.tiltrotor.CONTINUATION_FROM_KT` (from zero
+    deflection, :func:`_seeded_trim`) and steps in airspeed toward its own airspeed with its own
+    step (:func:`tiltti.tiltrotor.continuation_step`); each round trims all unfinished cases in
+    one :func:`trim_axial_batch` from their last converged states. A case whose step falls below
+    :data:`tiltti.tiltrotor.CONTINUATION_MIN_STEP_KT`, or whose start does not trim, is returned
+    not converged (with its last converged state, at a lower airspeed).
+
+    Parameters
+    ----------
+    conditions:
+        B :class:`tiltti.config.Configuration` at their airspeeds (above the start).
+    collective:
+        ``None`` or ``[B]`` rad: a constant-speed case's held collective (NaN: trimmed).
+    """
+    from tiltti.config import replaced
+    from tiltti.tiltrotor import (CONTINUATION_FROM_KT, CONTINUATION_MIN_STEP_KT, CONTINUATION_STEP_KT,
+                                  continuation_step, coupled_model)
+
+    conditions = list(conditions)
+    goal = np.array([float(c.flight.airspeed_kt) for c in conditions])
+    speed = np.full(goal.size, CONTINUATION_FROM_KT)
+
+    def build(rows, airspeeds):
+        at = [replaced(conditions[b], "flight.airspeed_kt", float(v)) for b, v in zip(rows, airspeeds)]
+        built = [coupled_model(c) for c in at]
+        return at, [m for m, _ in built], [op for _, op in built]
+
+    starts, models, operations = build(range(goal.size), speed)
+    first = _seeded_trim(starts, models, operations, collective)
+    fields = {name: np.array(getattr(first, name), copy=True) for name in _TRIM_FIELDS}
+    alive = np.asarray(first.converged, bool).copy()
+    step = np.full(goal.size, CONTINUATION_STEP_KT)
+    while True:
+        active = np.flatnonzero(alive & (speed < goal))
+        if active.size == 0:
+            break
+        target = np.minimum(speed[active] + step[active], goal[active])
+        _, models, operations = build(active, target)
+        attempt = trim_axial_batch(models, fields["collective"][active], [op.rotor_speed for op in operations],
+                                   [op.radius for op in operations],
+                                   inflow_guess=fields["induced_velocity"][active], q_guess=fields["q"][active])
+        won = np.asarray(attempt.converged, bool)
+        _put_rows(fields, active[won], attempt, np.flatnonzero(won))
+        speed[active[won]] = target[won]
+        for k, b in enumerate(active):
+            step[b] = continuation_step(float(step[b]), bool(won[k]), int(attempt.iterations[k]))
+        alive[active[step[active] < CONTINUATION_MIN_STEP_KT]] = False
+    fields["converged"] = alive & (speed >= goal)
+    return BatchTrim(**fields)
+
+
 def trim_conditions_batch(conditions: Sequence[Any], models: Sequence[CoupledModel],
                           operations: Sequence[Any], collective=None) -> BatchTrim:
     """The axial trims of a batch of conditions, as a run starts them.
 
-    Each case is seeded by its rigid-blade freewheeling trim (:func:`tiltti.tiltrotor.rigid_trim`;
-    30 deg where it has none) and trimmed from zero deflection by :func:`trim_axial_batch`. A
-    constant-speed case with a finite ``collective[b]`` (rad) is held at it. A case above
-    :data:`tiltti.tiltrotor.CONTINUATION_FROM_KT` whose trim fails is reached by the numpy
-    airspeed continuation (:func:`tiltti.tiltrotor.trim_by_continuation`) and its batched trim
-    restarted from that state, so that every case's trim is the Taichi residual's.
+    Each case is trimmed from zero deflection (:func:`_seeded_trim`: seeded by its rigid-blade
+    trim; a constant-speed case with a finite ``collective[b]``, rad, held at it). The cases above
+    :data:`tiltti.tiltrotor.CONTINUATION_FROM_KT` whose trim fails are reached by airspeed
+    continuation, together (:func:`trim_by_continuation_batch`).
 
     Parameters
     ----------
@@ -384,41 +471,18 @@ def trim_conditions_batch(conditions: Sequence[Any], models: Sequence[CoupledMod
     collective:
         ``None`` or ``[B]`` rad (NaN: trimmed as without it).
     """
-    from tiltti.tiltrotor import CONTINUATION_FROM_KT, rigid_trim, trim_by_continuation
+    from tiltti.tiltrotor import CONTINUATION_FROM_KT
 
-    models = list(models)
-    speed = [op.rotor_speed for op in operations]
-    radius = [op.radius for op in operations]
-    rigid = [rigid_trim(c) for c in conditions]
-    seed = np.array([float(r.collective[0]) if bool(r.converged[0]) else math.radians(30.0) for r in rigid])
-    if collective is not None:  # constant speed at a given collective (the trim keeps it fixed)
-        given = np.broadcast_to(np.asarray(collective, dtype=float), seed.shape)
-        held = np.isfinite(given) & np.array([not m.structure.freewheeling for m in models])
-        seed = np.where(held, given, seed)
-    else:
-        held = np.zeros(seed.shape, bool)
-    trim = trim_axial_batch(models, seed, speed, radius, inflow_guess=[float(r.induced_velocity[0]) for r in rigid])
+    trim = _seeded_trim(conditions, models, operations, collective)
     airspeed_kt = np.array([c.flight.airspeed_kt for c in conditions])
     retry = np.flatnonzero(~np.asarray(trim.converged, bool) & (airspeed_kt > CONTINUATION_FROM_KT))
     if retry.size == 0:
         return trim
-    starts = [trim_by_continuation(conditions[b], float(airspeed_kt[b]),
-                                   math.degrees(seed[b]) if held[b] else None)[0] for b in retry]
-    found = [k for k, start in enumerate(starts) if start.converged]
-    if not found:
-        return trim
-    again = retry[found]
-    width = trim.q.shape[1]
-    guess = np.zeros((again.size, width))
-    for row, k in enumerate(found):
-        guess[row, : starts[k].q.size] = starts[k].q
-    redo = trim_axial_batch([models[b] for b in again], [starts[k].controls.collective for k in found],
-                            [speed[b] for b in again], [radius[b] for b in again],
-                            inflow_guess=[starts[k].induced_velocity for k in found], q_guess=guess)
-    fields = {name: np.array(getattr(trim, name), copy=True) for name in
-              ("q", "q_dot", "collective", "induced_velocity", "thrust", "converged", "iterations", "residual_norm")}
-    for name, values in fields.items():
-        values[again] = getattr(redo, name)[:, : values.shape[1]] if values.ndim == 2 else getattr(redo, name)
+    held = None if collective is None else np.broadcast_to(np.asarray(collective, float), airspeed_kt.shape)[retry]
+    continued = trim_by_continuation_batch([conditions[b] for b in retry], held)
+    fields = {name: np.array(getattr(trim, name), copy=True) for name in _TRIM_FIELDS}
+    won = np.flatnonzero(np.asarray(continued.converged, bool))
+    _put_rows(fields, retry[won], continued, won)
     return BatchTrim(**fields)
 
 
