@@ -105,3 +105,15 @@ def test_batched_trims_fall_back_to_the_continuation(config, continued, taichi_r
     single = trim_conditions_batch(conditions[:1], models[:1], [built[0][1]])
     np.testing.assert_array_equal(trim.q[0], single.q[0])
     assert trim.collective[0] == single.collective[0]
+
+
+def test_a_sweep_neighbour_starts_the_continuation_and_gives_the_same_state(config, continued):
+    # tiltti eigen passes the previous sweep point's trim: the continuation starts there instead
+    # of trying zero deflection and stepping from 200 kt, and ends on the same state
+    (expected, _), _ = continued
+    _, _, _, neighbour = trim_condition(config, 280.0)
+    assert neighbour.converged
+    _, _, _, trim = trim_condition(config, 300.0, neighbour=(280.0, neighbour))
+    assert trim.converged
+    np.testing.assert_allclose(trim.q, expected.q, rtol=0.0, atol=1e-8 * np.abs(expected.q).max())
+    assert trim.controls.collective == pytest.approx(expected.controls.collective, abs=1e-9)

@@ -81,6 +81,7 @@ def run(args) -> int:
     print(f"{'kt':>6} {'theta0':>7} {'trim':>5}" + "".join(
         f"  {m + ' Hz':>11} {'zeta %':>7} {'1/s':>7}" for m in WING_MODES))
     guess = 30.0
+    neighbour = None  # the previous point's trim: the start of a high-speed trim continuation
     for airspeed in airspeeds:
         try:
             if floquet:
@@ -88,7 +89,9 @@ def run(args) -> int:
                                                collective_deg=args.collective).result
             else:
                 result = eigenanalysis(config, float(airspeed), collective_guess_deg=guess,
-                                       collective_deg=args.collective)
+                                       collective_deg=args.collective, neighbour=neighbour)
+                if result.trim is not None and result.trim.converged:
+                    neighbour = (float(airspeed), result.trim)
         except (ValueError, np.linalg.LinAlgError) as error:
             print(f"{airspeed:6.1f}  failed: {error}")
             rows.append(None)

@@ -170,6 +170,9 @@ class Eigenanalysis:
     shapes:
         (dof, mode) energy-weighted unit shapes (:func:`tiltti.mode_labels.energy_weighted_shapes`),
         for tracking across airspeed (:func:`tiltti.mode_labels.track_modes`).
+    trim:
+        The :class:`tiltti.coupled.CoupledTrim` linearized about (``None`` when not kept), the
+        next sweep point's ``neighbour`` (:func:`eigenanalysis`).
     """
 
     airspeed_kt: float
@@ -188,6 +191,7 @@ class Eigenanalysis:
     group_participation: np.ndarray = field(default_factory=lambda: np.zeros((0, len(GROUP_NAMES))))
     rotating_frequency_hz: np.ndarray = field(default_factory=lambda: np.zeros(0))
     shapes: np.ndarray = field(default_factory=lambda: np.zeros((0, 0), complex), repr=False)
+    trim: CoupledTrim | None = field(default=None, repr=False, compare=False)
 
     def unstable_modes(self) -> np.ndarray:
         """Indices of every mode with negative damping (not neutral), most unstable first."""
@@ -311,11 +315,13 @@ def _trim_from_zero(condition: Configuration, model: CoupledModel, operation: Ro
 
 
 def trim_by_continuation(config: Configuration, airspeed_kt: float, collective_deg: float | None = None,
-                         collective_guess_deg: float = 30.0,
-                         start_kt: float = CONTINUATION_FROM_KT) -> tuple[CoupledTrim, tuple[float, ...]]:
+                         collective_guess_deg: float = 30.0, start_kt: float = CONTINUATION_FROM_KT,
+                         start: CoupledTrim | None = None) -> tuple[CoupledTrim, tuple[float, ...]]:
     """The axial trim at ``airspeed_kt`` reached by continuation in airspeed from ``start_kt``.
 
-    The trim at ``start_kt`` starts from zero deflection; each later trim starts from the
+    The trim at ``start_kt`` starts from zero deflection, unless ``start`` gives it (a converged
+    trim of ``config`` at ``start_kt``, e.g. the previous point of an airspeed sweep); each later
+    trim starts from the
     previous one's elastic state, collective and inflow (``trim_axial(q_guess=...)``). The
     airspeed step starts at :data:`CONTINUATION_STEP_KT` and follows :func:`continuation_step`
     (a failed step is retried shorter from the last converged state); the continuation gives up
@@ -330,8 +336,11 @@ def trim_by_continuation(config: Configuration, airspeed_kt: float, collective_d
         The trim at ``airspeed_kt`` (``converged`` False when the continuation gave up; then the
         last attempt's state) and the airspeeds (kt) of the converged steps.
     """
-    condition, model, operation = _condition_model(config, start_kt)
-    trim = _trim_from_zero(condition, model, operation, collective_deg, collective_guess_deg)
+    if start is None:
+        condition, model, operation = _condition_model(config, start_kt)
+        trim = _trim_from_zero(condition, model, operation, collective_deg, collective_guess_deg)
+    else:
+        trim = start
     path: list[float] = []
     if not trim.converged:
         return trim, tuple(path)
@@ -353,13 +362,18 @@ def trim_by_continuation(config: Configuration, airspeed_kt: float, collective_d
 
 
 def trim_condition(config: Configuration, airspeed_kt: float, collective_guess_deg: float = 30.0,
-                   collective_deg: float | None = None):
+                   collective_deg: float | None = None,
+                   neighbour: tuple[float, CoupledTrim] | None = None):
     """``config`` at ``airspeed_kt``, its coupled model and the axial-flow trim.
 
     ``collective_deg`` fixes the collective (constant-speed runs at the freewheeling collective);
     otherwise the freewheeling trim starts from the rigid-blade trim (:func:`rigid_trim`), or from
     ``collective_guess_deg`` where that has no solution. Above :data:`CONTINUATION_FROM_KT` a trim
-    that fails from zero deflection is retried by :func:`trim_by_continuation`.
+    that fails from zero deflection is retried by :func:`trim_by_continuation`. ``neighbour``
+    ``(airspeed_kt, trim)``: a converged trim of ``config`` at a lower airspeed (the previous point
+    of a sweep); above :data:`CONTINUATION_FROM_KT` the continuation then starts from it first,
+    which saves the attempt from zero deflection and the steps from the start speed (the trimmed
+    state is the same: tests/test_trim_continuation.py).
 
     Returns
     -------
@@ -367,6 +381,12 @@ def trim_condition(config: Configuration, airspeed_kt: float, collective_guess_d
     """
     condition, model, operation = _condition_model(config, airspeed_kt)
     high_speed = airspeed_kt > CONTINUATION_FROM_KT
+    if (high_speed and neighbour is not None and neighbour[1].converged
+            and CONTINUATION_FROM_KT <= neighbour[0] < airspeed_kt):
+        trim, _ = trim_by_continuation(config, float(airspeed_kt), collective_deg, collective_guess_deg,
+                                       start_kt=float(neighbour[0]), start=neighbour[1])
+        if trim.converged:
+            return condition, model, operation, trim
     trim = _trim_from_zero(condition, model, operation, collective_deg, collective_guess_deg,
                            stall_iterations=STALL_ITERATIONS if high_speed else None)
     if not trim.converged and high_speed:
@@ -379,17 +399,19 @@ def eigenanalysis(
     airspeed_kt: float,
     collective_guess_deg: float = 30.0,
     collective_deg: float | None = None,
+    neighbour: tuple[float, CoupledTrim] | None = None,
 ) -> Eigenanalysis:
     """Trim (axial flow), linearize in multiblade coordinates, solve the eigenproblem, label every mode.
 
     ``collective_deg`` fixes the collective (constant-speed runs at the freewheeling collective);
-    otherwise the freewheeling trim finds it from ``collective_guess_deg``. Wing modes are
+    otherwise the freewheeling trim finds it from ``collective_guess_deg``; ``neighbour`` as
+    :func:`trim_condition` (the result's ``trim`` is the next point's neighbour). Wing modes are
     identified among the oscillatory modes by the largest projection ``|phi_i^T M_w x_w|`` of the
     (mass-normalised) eigenvector's wing part on the isolated wing modes; every mode is labelled
     by :func:`modal_description`.
     """
     condition, model, operation, trim = trim_condition(config, airspeed_kt, collective_guess_deg,
-                                                      collective_deg)
+                                                      collective_deg, neighbour)
     trimmed = dataclasses.replace(model, aero=dataclasses.replace(model.aero, induced_velocity=trim.induced_velocity))
     system = multiblade_linearization(trimmed, trim, operation.rotor_speed)
     phi, _, _ = isolated_wing_modes(condition)
@@ -398,13 +420,14 @@ def eigenanalysis(
     partition = MultibladePartition.of(model.layout, wing_kind, blade_kind)
     return modal_description(system, partition, operation.rotor_speed, phi, wing_model(condition).mass,
                              airspeed_kt=float(airspeed_kt), collective=trim.controls.collective,
-                             induced_velocity=trim.induced_velocity, trim_converged=trim.converged)
+                             induced_velocity=trim.induced_velocity, trim_converged=trim.converged,
+                             trim=trim)
 
 
 def modal_description(system, partition: MultibladePartition, rotor_speed: float,
                       wing_shapes: np.ndarray | None = None, wing_mass: np.ndarray | None = None,
                       airspeed_kt: float = 0.0, collective: float = 0.0, induced_velocity: float = 0.0,
-                      trim_converged: bool = True) -> Eigenanalysis:
+                      trim_converged: bool = True, trim: CoupledTrim | None = None) -> Eigenanalysis:
     """Every mode of the multiblade ``system`` (a :class:`tiltti.coupled.LinearizedSystem`), labelled.
 
     ``wing_shapes`` (n_w, 3) with ``wing_mass`` identify the wing beam, chord and torsion modes
@@ -438,7 +461,7 @@ def modal_description(system, partition: MultibladePartition, rotor_speed: float
     ratio = np.where(neutral, 0.0, decay / np.where(neutral, 1.0, magnitude))
     return Eigenanalysis(
         airspeed_kt=float(airspeed_kt), collective=collective,
-        induced_velocity=induced_velocity, trim_converged=trim_converged,
+        induced_velocity=induced_velocity, trim_converged=trim_converged, trim=trim,
         frequency_hz=frequency, damping_ratio=ratio, decay_rate=decay,
         wing_mode_index=index, wing_mode_share=share, eigenvalue=eigenvalues, label=labels.label,
         group=labels.group, participation=labels.participation, group_participation=shares.group,
