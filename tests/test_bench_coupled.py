@@ -31,7 +31,7 @@ def printed(taichi_runtime):
     parser = argparse.ArgumentParser()
     bench_coupled.add_arguments(parser)
     args = parser.parse_args(["--reduced", "--batch", *map(str, BATCH_SIZES), "--steps", "3",
-                              "--reference-steps", "2", "--revolutions", "40"])
+                              "--reference-steps", "2", "--revolutions", "40", "--gimbal", "locked"])
     out = io.StringIO()
     with contextlib.redirect_stdout(out):
         code = bench_coupled.run(args)

@@ -1,8 +1,8 @@
 """Coupled tiltrotor stepping: Taichi kernel vs the numpy reference, configuration-steps per second.
 
-``tiltti bench coupled`` trims the full built-in ``mtr_baseline`` (gimbal locked, as the default
-job; ``--airspeed`` kt), linearizes it, builds the constant multiblade iteration matrix and then
-times, in the same run:
+``tiltti bench coupled`` trims the full built-in ``mtr_baseline`` (gimbal free, as the default
+job; ``--gimbal locked`` locks it; ``--airspeed`` kt), linearizes it, builds the constant
+multiblade iteration matrix and then times, in the same run:
 
 * the Taichi stepping kernel (:func:`tiltti.transient_taichi.step_batch`) at B = 1, 64 and 256
   copies of that condition, excited by ``--amplitude`` deg (default 1) of longitudinal cyclic
@@ -19,7 +19,7 @@ excitation, ``--revolutions`` of free decay at 90 steps per revolution) through
 the ratio is measured in the same run.
 
 ``--reduced`` runs the same path on the baseline cut to one wing and one blade element (37 DOFs
-with the gimbal locked): a smoke-test size whose figures are not those of the issue's full model.
+with the gimbal locked, 39 free): a smoke-test size whose figures are not those of the issue's full model.
 """
 
 from __future__ import annotations
@@ -41,6 +41,8 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
                         help="longitudinal cyclic excitation, deg (default 1; the brief's beam value: 5.4)")
     parser.add_argument("--anderson", type=int, default=6,
                         help="Anderson depth of the Newton corrections (default 6, as run_transient_taichi)")
+    parser.add_argument("--gimbal", choices=("free", "locked"), default="free",
+                        help="gimbal free (default, as the default job and the test) or locked")
     parser.add_argument("--reduced", action="store_true",
                         help="one wing and one blade element (smoke-test size, not the full model)")
 
@@ -69,7 +71,8 @@ def run(args) -> int:
         trim_axial_batch)
 
     ensure_taichi()
-    config = replaced(load_configuration(builtin_model_path("mtr_baseline")), "gimbal.locked", True)
+    locked = getattr(args, "gimbal", "free") == "locked"
+    config = replaced(load_configuration(builtin_model_path("mtr_baseline")), "gimbal.locked", locked)
     config = replaced(config, "flight.airspeed_kt", float(args.airspeed))
     if args.reduced:
         config = reduced_configuration(config)
@@ -92,7 +95,7 @@ def run(args) -> int:
     tolerance = 1e-6 * force_scale_batch(batch1, trim.q, trim.q_dot)
     n = model.layout.n_dofs
     extent = "reduced to 1 wing + 1 blade element" if args.reduced else "full"
-    print(f"mtr_baseline ({extent}, gimbal locked), {n} DOFs, {args.airspeed:g} kt, dt = {dt * 1e3:.3f} ms, "
+    print(f"mtr_baseline ({extent}, gimbal {'locked' if locked else 'free'}), {n} DOFs, {args.airspeed:g} kt, dt = {dt * 1e3:.3f} ms, "
           f"collective {math.degrees(float(trim.collective[0])):.2f} deg")
 
     t0 = time.perf_counter()
