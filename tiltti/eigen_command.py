@@ -26,12 +26,14 @@ import argparse
 import json
 import math
 import sys
+from dataclasses import dataclass
 from pathlib import Path
 
 import numpy as np
 
 from tiltti import __version__
 from tiltti.config import ConfigError, configuration_to_dict
+from tiltti.maps import FLUTTER, STABLE, UNSTABLE_AT_START, FlutterCrossing
 from tiltti.modes_command import apply_overrides, resolve_config
 from tiltti.trim import KNOT, parse_airspeed_range
 
@@ -172,19 +174,41 @@ def _print_modes(results, tracks, least_damped: int, max_hz: float) -> None:
                 print("  " + _mode_line(result, j, tracked.get(j)))
 
 
-def flutter_summary(results, tracks) -> list[tuple[str, object]]:
+#: The wing modes the flutter summary always lists (whirl flutter is a wing-mode instability).
+SUMMARY_WING_MODES = ("wing beam 1", "wing chord 1", "wing torsion 1")
+
+
+@dataclass(frozen=True)
+class FlutterRow:
+    """One tracked mode's flutter crossing (:func:`flutter_summary`).
+
+    Attributes
+    ----------
+    track_label:
+        The track's label at its first airspeed.
+    crossing:
+        :class:`tiltti.maps.FlutterCrossing` of its damping ratio.
+    unstable_label, unstable_frequency_hz:
+        The mode's label and frequency at the first unstable airspeed (a mode's label can change
+        along its track, e.g. a blade collective lag that becomes the drive mode); empty and NaN
+        when it is stable throughout.
+    """
+
+    track_label: str
+    crossing: FlutterCrossing
+    unstable_label: str = ""
+    unstable_frequency_hz: float = math.nan
+
+
+def flutter_summary(results, tracks) -> list[FlutterRow]:
     """The flutter crossing (:func:`tiltti.maps.flutter_speed` of the damping ratio) of every
-    tracked mode that is unstable somewhere in the sweep, lowest flutter speed first, and of the
-    wing modes whatever their state.
+    tracked mode that is unstable somewhere in the sweep, lowest flutter speed first, then the
+    wing modes of :data:`SUMMARY_WING_MODES` whatever their state.
 
     A neutral mode (the freewheeling rotor's azimuth root, ``|lambda|`` below
     :data:`tiltti.mode_labels.NEUTRAL_RATE`) has no sign of damping and is left out.
-
-    Returns
-    -------
-    list of (track label, FlutterCrossing)
     """
-    from tiltti.maps import FLUTTER, UNSTABLE_AT_START, flutter_speed
+    from tiltti.maps import flutter_speed
     from tiltti.mode_labels import NEUTRAL_RATE
 
     speeds = np.array([r.airspeed_kt for r in results])
@@ -196,18 +220,21 @@ def flutter_summary(results, tracks) -> list[tuple[str, object]]:
             if j >= 0 and abs(result.eigenvalue[j]) >= NEUTRAL_RATE:
                 damping[a] = result.damping_ratio[j]
         crossing = flutter_speed(speeds, damping)
-        if crossing.status in (FLUTTER, UNSTABLE_AT_START) or label.startswith("wing "):
-            rows.append((label, crossing))
-    first = {FLUTTER: 0, UNSTABLE_AT_START: 0}
-    return sorted(rows, key=lambda row: (first.get(row[1].status, 1),
-                                         row[1].speed_kt if row[1].speed_kt is not None else 0.0))
+        if crossing.status in (FLUTTER, UNSTABLE_AT_START):
+            a = int(np.flatnonzero(damping <= 0.0)[0])
+            j = int(tracks.index[a, t])
+            rows.append(FlutterRow(label, crossing, results[a].label[j], float(results[a].frequency_hz[j])))
+        elif label in SUMMARY_WING_MODES:
+            rows.append(FlutterRow(label, crossing))
+    unstable = {FLUTTER: 0, UNSTABLE_AT_START: 0}
+    return sorted(rows, key=lambda row: (unstable.get(row.crossing.status, 1),
+                                         row.crossing.speed_kt if row.crossing.speed_kt is not None else 0.0))
 
 
 def _print_flutter(results, tracks) -> None:
-    from tiltti.maps import FLUTTER, STABLE, UNSTABLE_AT_START
-
     print("flutter speed by tracked mode (zero crossing of the damping ratio, linear between points)")
-    for label, crossing in flutter_summary(results, tracks):
+    for row in flutter_summary(results, tracks):
+        crossing = row.crossing
         if crossing.status == FLUTTER:
             low, high = crossing.bracket_kt
             text = f"{crossing.speed_kt:.1f} kt (between {low:g} and {high:g} kt)"
@@ -217,7 +244,9 @@ def _print_flutter(results, tracks) -> None:
             text = f"none in {crossing.range_kt[0]:g}-{crossing.range_kt[1]:g} kt"
         else:
             text = "no data"
-        print(f"{label:>30}: {text}")
+        if row.unstable_label:
+            text += f"; unstable as {row.unstable_label}, {row.unstable_frequency_hz:.2f} Hz"
+        print(f"{row.track_label:>30}: {text}")
 
 
 MODE_COLUMNS = ("airspeed_kt", "track", "track_label", "label", "group", "participation", "frequency_hz",
