@@ -101,5 +101,5 @@ def test_default_spec_is_installed_and_valid():
     assert spec.run.modes == ("beam", "chord") and spec.base == "mtr_baseline"
     cases = expand_cases(spec, load_configuration(builtin_model_path(spec.base)))
     speeds = [case.configuration.flight.airspeed_kt for case in cases]
-    assert speeds == [0, 25, 50, 75, 100, 125, 150, 175, 200]
+    assert speeds == [0, 25, 50, 75, 100, 125, 150, 175, 200, 225, 250, 275, 300]
     assert not any(case.configuration.gimbal.locked for case in cases)  # the baseline as tested
