@@ -125,7 +125,7 @@ def freewheeling_collective(configurations: Sequence[Any], airspeeds_kt: Sequenc
 
     Each configuration is trimmed with ``rotor.drive = "freewheeling"`` exactly as
     :func:`tiltti.transient_taichi.run_transient_taichi` trims a freewheeling case (the rigid-blade
-    trim as the seed, 30 deg where it has none, continuation above 200 kt;
+    trim as the seed, 30 deg where it has none, airspeed continuation where that fails;
     :func:`tiltti.transient_taichi.trim_conditions_batch`),
     so a constant-speed case held at this collective runs at the collective of its freewheeling
     twin. NaN where the freewheeling trim has no solution (below about 13 kt on the baseline).

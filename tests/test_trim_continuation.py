@@ -117,3 +117,28 @@ def test_a_sweep_neighbour_starts_the_continuation_and_gives_the_same_state(conf
     assert trim.converged
     np.testing.assert_allclose(trim.q, expected.q, rtol=0.0, atol=1e-8 * np.abs(expected.q).max())
     assert trim.controls.collective == pytest.approx(expected.controls.collective, abs=1e-9)
+
+
+def test_soft_blades_below_200_kt_are_reached_from_half_the_airspeed(config, taichi_runtime):
+    # With the blade flap stiffness x0.2 the root-flexure model does not trim from zero deflection
+    # at 125 kt nor at 200 kt (it does at 150 and 175 kt: measured); the full baseline with it
+    # fails at 175 and 200 kt, with the lag stiffness x0.2 at 150 kt. Below 200 kt the
+    # continuation starts from half the airspeed. The batched and the numpy continuations (two
+    # implementations, different residual code) reach the same state.
+    from tiltti.tiltrotor import CONTINUATION_MIN_KT, continuation_start_kt
+    from tiltti.transient_taichi import _seeded_trim, trim_conditions_batch
+
+    assert continuation_start_kt(125.0) == 62.5 and continuation_start_kt(300.0) == CONTINUATION_FROM_KT
+    assert CONTINUATION_MIN_KT <= 62.5
+    soft = replaced(config, "blade.stiffness_scale.flap", 0.2)
+    conditions = [replaced(soft, "flight.airspeed_kt", v) for v in (125.0, 200.0)]
+    built = [coupled_model(c) for c in conditions]
+    models, operations = [m for m, _ in built], [op for _, op in built]
+    assert not np.any(_seeded_trim(conditions, models, operations).converged)
+    trim = trim_conditions_batch(conditions, models, operations)
+    assert trim.converged.tolist() == [True, True]
+    _, _, _, reference = trim_condition(soft, 125.0)
+    assert reference.converged
+    n = models[0].layout.n_dofs
+    np.testing.assert_allclose(trim.q[0, :n], reference.q, rtol=0.0, atol=1e-8 * np.abs(reference.q).max())
+    assert trim.collective[0] == pytest.approx(reference.controls.collective, abs=1e-9)

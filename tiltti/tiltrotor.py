@@ -274,9 +274,13 @@ def collective_start(rigid, collective_deg: float | None, collective_guess_deg: 
     return math.radians(collective_guess_deg)
 
 
-#: Above this airspeed a trim that fails from zero deflection is retried by continuation, which
-#: starts from the trim at this airspeed (from zero deflection).
+#: A continuation to an airspeed above this starts from the trim at this airspeed (from zero
+#: deflection); to a lower one, from half its airspeed (:func:`continuation_start_kt`).
 CONTINUATION_FROM_KT = 200.0
+#: A trim that fails from zero deflection at or above this airspeed is retried by continuation
+#: (soft blades fail from zero deflection already at 150-200 kt: blade flap or lag stiffness x0.2);
+#: the attempt from zero deflection then stops early when it stalls (:data:`STALL_ITERATIONS`).
+CONTINUATION_MIN_KT = 50.0
 #: First airspeed step of the continuation (kt); halved after a failed step, grown by half after
 #: one that converged in at most :data:`EASY_TRIM_ITERATIONS`.
 CONTINUATION_STEP_KT = 10.0
@@ -286,6 +290,12 @@ EASY_TRIM_ITERATIONS = 8
 #: A trim attempt that may be retried from another start stops after this many iterations
 #: without a new lowest residual (:func:`tiltti.coupled.trim_axial` ``stall_iterations``).
 STALL_ITERATIONS = 10
+
+
+def continuation_start_kt(airspeed_kt: float) -> float:
+    """The airspeed (kt) a trim continuation to ``airspeed_kt`` starts from (trimmed from zero
+    deflection): :data:`CONTINUATION_FROM_KT` above it, else half of ``airspeed_kt``."""
+    return CONTINUATION_FROM_KT if airspeed_kt > CONTINUATION_FROM_KT else 0.5 * float(airspeed_kt)
 
 
 def continuation_step(step_kt: float, converged: bool, iterations: int) -> float:
@@ -315,9 +325,10 @@ def _trim_from_zero(condition: Configuration, model: CoupledModel, operation: Ro
 
 
 def trim_by_continuation(config: Configuration, airspeed_kt: float, collective_deg: float | None = None,
-                         collective_guess_deg: float = 30.0, start_kt: float = CONTINUATION_FROM_KT,
+                         collective_guess_deg: float = 30.0, start_kt: float | None = None,
                          start: CoupledTrim | None = None) -> tuple[CoupledTrim, tuple[float, ...]]:
-    """The axial trim at ``airspeed_kt`` reached by continuation in airspeed from ``start_kt``.
+    """The axial trim at ``airspeed_kt`` reached by continuation in airspeed from ``start_kt``
+    (``None``: :func:`continuation_start_kt`).
 
     The trim at ``start_kt`` starts from zero deflection, unless ``start`` gives it (a converged
     trim of ``config`` at ``start_kt``, e.g. the previous point of an airspeed sweep); each later
@@ -336,6 +347,8 @@ def trim_by_continuation(config: Configuration, airspeed_kt: float, collective_d
         The trim at ``airspeed_kt`` (``converged`` False when the continuation gave up; then the
         last attempt's state) and the airspeeds (kt) of the converged steps.
     """
+    if start_kt is None:
+        start_kt = continuation_start_kt(airspeed_kt)
     if start is None:
         condition, model, operation = _condition_model(config, start_kt)
         trim = _trim_from_zero(condition, model, operation, collective_deg, collective_guess_deg)
@@ -368,8 +381,8 @@ def trim_condition(config: Configuration, airspeed_kt: float, collective_guess_d
 
     ``collective_deg`` fixes the collective (constant-speed runs at the freewheeling collective);
     otherwise the freewheeling trim starts from the rigid-blade trim (:func:`rigid_trim`), or from
-    ``collective_guess_deg`` where that has no solution. Above :data:`CONTINUATION_FROM_KT` a trim
-    that fails from zero deflection is retried by :func:`trim_by_continuation`. ``neighbour``
+    ``collective_guess_deg`` where that has no solution. At or above :data:`CONTINUATION_MIN_KT` a
+    trim that fails from zero deflection is retried by :func:`trim_by_continuation`. ``neighbour``
     ``(airspeed_kt, trim)``: a converged trim of ``config`` at a lower airspeed (the previous point
     of a sweep); above :data:`CONTINUATION_FROM_KT` the continuation then starts from it first,
     which saves the attempt from zero deflection and the steps from the start speed (the trimmed
@@ -388,8 +401,8 @@ def trim_condition(config: Configuration, airspeed_kt: float, collective_guess_d
         if trim.converged:
             return condition, model, operation, trim
     trim = _trim_from_zero(condition, model, operation, collective_deg, collective_guess_deg,
-                           stall_iterations=STALL_ITERATIONS if high_speed else None)
-    if not trim.converged and high_speed:
+                           stall_iterations=STALL_ITERATIONS if airspeed_kt >= CONTINUATION_MIN_KT else None)
+    if not trim.converged and airspeed_kt >= CONTINUATION_MIN_KT:
         trim, _ = trim_by_continuation(config, float(airspeed_kt), collective_deg, collective_guess_deg)
     return condition, model, operation, trim
 

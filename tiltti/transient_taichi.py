@@ -402,7 +402,7 @@ def _put_rows(fields: dict[str, np.ndarray], rows: np.ndarray, trim: BatchTrim,
 def trim_by_continuation_batch(conditions: Sequence[Any], collective=None) -> BatchTrim:
     """:func:`tiltti.tiltrotor.trim_by_continuation` of B conditions at once on the Taichi residual.
 
-    Every case starts from its trim at :data:`tiltti.tiltrotor.CONTINUATION_FROM_KT` (from zero
+    Every case starts from its trim at :func:`tiltti.tiltrotor.continuation_start_kt` (from zero
     deflection, :func:`_seeded_trim`) and steps in airspeed toward its own airspeed with its own
     step (:func:`tiltti.tiltrotor.continuation_step`); each round trims all unfinished cases in
     one :func:`trim_axial_batch` from their last converged states. A case whose step falls below
@@ -417,12 +417,12 @@ def trim_by_continuation_batch(conditions: Sequence[Any], collective=None) -> Ba
         ``None`` or ``[B]`` rad: a constant-speed case's held collective (NaN: trimmed).
     """
     from tiltti.config import replaced
-    from tiltti.tiltrotor import (CONTINUATION_FROM_KT, CONTINUATION_MIN_STEP_KT, CONTINUATION_STEP_KT,
+    from tiltti.tiltrotor import (CONTINUATION_MIN_STEP_KT, CONTINUATION_STEP_KT, continuation_start_kt,
                                   continuation_step, coupled_model)
 
     conditions = list(conditions)
     goal = np.array([float(c.flight.airspeed_kt) for c in conditions])
-    speed = np.full(goal.size, CONTINUATION_FROM_KT)
+    speed = np.array([continuation_start_kt(v) for v in goal])
 
     def build(rows, airspeeds):
         at = [replaced(conditions[b], "flight.airspeed_kt", float(v)) for b, v in zip(rows, airspeeds)]
@@ -458,8 +458,8 @@ def trim_conditions_batch(conditions: Sequence[Any], models: Sequence[CoupledMod
     """The axial trims of a batch of conditions, as a run starts them.
 
     Each case is trimmed from zero deflection (:func:`_seeded_trim`: seeded by its rigid-blade
-    trim; a constant-speed case with a finite ``collective[b]``, rad, held at it). The cases above
-    :data:`tiltti.tiltrotor.CONTINUATION_FROM_KT` whose trim fails are reached by airspeed
+    trim; a constant-speed case with a finite ``collective[b]``, rad, held at it). The cases at or
+    above :data:`tiltti.tiltrotor.CONTINUATION_MIN_KT` whose trim fails are reached by airspeed
     continuation, together (:func:`trim_by_continuation_batch`).
 
     Parameters
@@ -471,11 +471,11 @@ def trim_conditions_batch(conditions: Sequence[Any], models: Sequence[CoupledMod
     collective:
         ``None`` or ``[B]`` rad (NaN: trimmed as without it).
     """
-    from tiltti.tiltrotor import CONTINUATION_FROM_KT
+    from tiltti.tiltrotor import CONTINUATION_MIN_KT
 
     trim = _seeded_trim(conditions, models, operations, collective)
     airspeed_kt = np.array([c.flight.airspeed_kt for c in conditions])
-    retry = np.flatnonzero(~np.asarray(trim.converged, bool) & (airspeed_kt > CONTINUATION_FROM_KT))
+    retry = np.flatnonzero(~np.asarray(trim.converged, bool) & (airspeed_kt >= CONTINUATION_MIN_KT))
     if retry.size == 0:
         return trim
     held = None if collective is None else np.broadcast_to(np.asarray(collective, float), airspeed_kt.shape)[retry]
