@@ -21,6 +21,7 @@ import numpy as np
 import xarray as xr
 
 from tiltti import maps
+from tiltti.ensembles.archive import plain_data
 from tiltti.ensembles.run import EnsembleResult, RunnerFactory, run_ensemble
 from tiltti.ensembles.spec import load_spec
 
@@ -154,10 +155,6 @@ class MapSlice:
         return [f"{path}={_where_text(value)}" for path, value in self.held]
 
 
-def _plain(value: Any) -> Any:
-    return value.item() if hasattr(value, "item") else value
-
-
 def _where_text(value: Any) -> str:
     """A coordinate value as ``--where`` text (:func:`tiltti.maps.select_where` parses it back:
     exact for floats through ``repr``)."""
@@ -191,8 +188,8 @@ def map_slice(dataset: xr.Dataset, parameter: str, others: Sequence[str]) -> Map
     counts: dict[tuple, set] = {}
     columns = [dataset[name].values for name in others]
     for case, value in enumerate(dataset[parameter].values):
-        key = tuple(_plain(column[case]) for column in columns)
-        counts.setdefault(key, set()).add(_plain(value))
+        key = tuple(plain_data(column[case]) for column in columns)
+        counts.setdefault(key, set()).add(plain_data(value))
     best = max(counts, key=lambda key: len(counts[key]))  # the first of the largest: dicts keep order
     if len(counts[best]) < 2:
         return None

@@ -41,6 +41,7 @@ import numpy as np
 import xarray as xr
 
 from tiltti import maps
+from tiltti.ensembles.archive import plain_data
 from tiltti.ensembles.spec import Axis, EnsembleSpec, RunSettings, SpecError, load_spec
 
 SPEC_DIR = Path(__file__).resolve().parent / "specs"
@@ -368,10 +369,6 @@ def plan_text(plans: Sequence[StudyPlan]) -> str:
 # Reading an archive: families, stability tables, the summary
 
 
-def _plain(value: Any) -> Any:
-    """A numpy scalar as the Python value (labels and dictionary keys)."""
-    return value.item() if hasattr(value, "item") else value
-
 
 def with_labels(archive: xr.Dataset, entry: Study) -> xr.Dataset:
     """``archive`` with each :class:`Label` of the study as a text coordinate on ``case``.
@@ -386,7 +383,7 @@ def with_labels(archive: xr.Dataset, entry: Study) -> xr.Dataset:
         names = dict(label.names)
         texts = []
         for values in zip(*columns):
-            key = tuple(_plain(v) for v in values)
+            key = tuple(plain_data(v) for v in values)
             if key not in names:
                 raise StudyError(f"study {entry.name}: no {label.name} label for {dict(zip(label.paths, key))}; "
                                  f"labels exist for {list(names)}")
@@ -416,7 +413,7 @@ def failed_airspeeds(cases: xr.Dataset, parameter: str) -> dict[Any, tuple[float
     failed: dict[Any, list[float]] = {}
     bad = np.asarray(cases["status"].values).astype(str) != "ok"
     for value, speed in zip(cases[parameter].values[bad], cases[AIRSPEED].values[bad]):
-        failed.setdefault(_plain(value), []).append(float(speed))
+        failed.setdefault(plain_data(value), []).append(float(speed))
     return {value: tuple(sorted(speeds)) for value, speeds in failed.items()}
 
 
@@ -523,7 +520,7 @@ def summarize(table: xr.Dataset, reference: Any, airspeed_kt: float = REFERENCE_
     """
     if maps.PARAMETER not in table.dims:
         raise StudyError("summarize: the stability table has no parameter dimension")
-    values = [_plain(v) for v in table[maps.PARAMETER].values]
+    values = [plain_data(v) for v in table[maps.PARAMETER].values]
     matches = [i for i, v in enumerate(values)
                if (np.isclose(v, reference, rtol=1e-12, atol=1e-12)
                    if isinstance(v, float) and isinstance(reference, (int, float)) else v == reference)]
@@ -533,7 +530,7 @@ def summarize(table: xr.Dataset, reference: Any, airspeed_kt: float = REFERENCE_
     speeds = table[maps.AIRSPEED].values
     at = int(np.argmin(np.abs(speeds - airspeed_kt)))
     crossings = maps.flutter_speed_table(table, "damping_ratio")
-    failed = {_plain(k): tuple(v) for k, v in (failed or {}).items()}
+    failed = {plain_data(k): tuple(v) for k, v in (failed or {}).items()}
     reference_index = matches[0]
     rows = []
     for i, value in enumerate(values):

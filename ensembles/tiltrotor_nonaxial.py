@@ -48,17 +48,12 @@ def periodic_trim_of(configuration: Any, airspeed_kt: float, collective: float |
     collective a constant-speed case is held at) with its 5 collocation points."""
     from tiltti import periodic as pr
     from tiltti.config import replaced
-    from tiltti.tiltrotor import coupled_model, rigid_trim
+    from tiltti.tiltrotor import collective_start, coupled_model, held_collective_deg, rigid_trim
 
     condition = replaced(configuration, "flight.airspeed_kt", float(airspeed_kt))
     model, operation = coupled_model(condition)
     rigid = rigid_trim(condition)
-    if collective is not None and math.isfinite(collective) and not model.structure.freewheeling:
-        guess = float(collective)
-    elif bool(rigid.converged[0]):
-        guess = float(rigid.collective[0])
-    else:
-        guess = math.radians(30.0)
+    guess = collective_start(rigid, held_collective_deg(collective, model), 30.0)
     trim = pr.trim_periodic(model, operation.rotor_speed, operation.radius, guess,
                             inflow_guess=float(rigid.induced_velocity[0]), points=5)
     return condition, model, trim
@@ -116,17 +111,15 @@ def prepare_nonaxial_case(configuration: Any, airspeed_kt: float, collective: fl
     from); ``collective`` rad holds a constant-speed case (``None`` or NaN: trimmed by default)."""
     from tiltti import periodic as pr
     from tiltti.config import replaced
-    from tiltti.tiltrotor import coupled_model
+    from tiltti.tiltrotor import coupled_model, held_collective_deg
 
     condition = replaced(configuration, "flight.airspeed_kt", float(airspeed_kt))
     model = analysis = trim = None
     try:
         if eigen:
             model, _ = coupled_model(condition)
-            held = None
-            if collective is not None and math.isfinite(collective) and not model.structure.freewheeling:
-                held = math.degrees(collective)
-            analysis = pr.floquet_eigenanalysis(condition, float(airspeed_kt), collective_deg=held)
+            analysis = pr.floquet_eigenanalysis(condition, float(airspeed_kt),
+                                                collective_deg=held_collective_deg(collective, model))
             trim = analysis.trim
         else:
             condition, model, trim = periodic_trim_of(configuration, airspeed_kt, collective)

@@ -276,19 +276,19 @@ class TiltrotorRunner:
         airspeeds = np.array([c.flight.airspeed_kt for c in configurations])
         held = None  # the collective of each constant-speed case (NaN: the default one)
         without_collective = np.zeros(n_cases, dtype=bool)
+        in_axis = np.array([is_axial_flow(c) for c in configurations])
         if _choice(settings, "collective") == "freewheeling":
             powered = np.array([c.rotor.drive == "constant_speed" for c in configurations])
             held = np.full(n_cases, np.nan)
-            in_axis = np.array([is_axial_flow(c) for c in configurations])
             if (powered & in_axis).any():
                 held[powered & in_axis] = freewheeling_collective(
                     [c for c, p in zip(configurations, powered & in_axis) if p], airspeeds[powered & in_axis])
             for b in np.flatnonzero(powered & ~in_axis):
                 held[b] = nonaxial.periodic_freewheeling_collective(configurations[b], airspeeds[b])
             without_collective = powered & ~np.isfinite(held)
-        prepared = {b: nonaxial.prepare_nonaxial_case(
+        prepared = {int(b): nonaxial.prepare_nonaxial_case(
             configurations[b], airspeeds[b], None if held is None else held[b], _flag(settings, "nonaxial_eigen"))
-            for b, c in enumerate(configurations) if not is_axial_flow(c) and not without_collective[b]}
+            for b in np.flatnonzero(~in_axis & ~without_collective)}
         for j, mode in enumerate(modes):
             transient = TransientSettings(
                 mode=mode, cycles=_option(settings, "excitation_cycles"),
@@ -297,7 +297,7 @@ class TiltrotorRunner:
                 record_revolutions=_option(settings, "record_revs"),
                 steps_per_revolution=int(_option(settings, "steps_per_rev")),
                 fit_margin_cycles=_option(settings, "fit_margin_cycles"))
-            axial = np.flatnonzero([is_axial_flow(c) for c in configurations])
+            axial = np.flatnonzero(in_axis)
             outcomes: list[CaseOutcome | None] = [None] * n_cases  # None: not run (no collective)
             if axial.size:
                 ran = run_cases([configurations[b] for b in axial], airspeeds[axial], transient,

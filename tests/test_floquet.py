@@ -21,6 +21,7 @@ from scipy.linalg import expm
 from tiltti import periodic as pr
 from tiltti.config import builtin_model_path, load_configuration, replaced
 from tiltti import transient_taichi as tt
+from tiltti.bench_coupled import reduced_configuration
 from tiltti.coupled import (
     CoupledTrim,
     LinearizedSystem,
@@ -135,10 +136,8 @@ def test_harmonic_rule_recovers_frequencies_beyond_the_principal_band():
 
 
 def _small(wing_pylon_angle_deg: float = 0.0, locked: bool = True):
-    config = load_configuration(builtin_model_path("mtr_baseline"))
-    config = replaced(config, "wing.elements", 1)
-    config = replaced(config, "blade.node_station_m", [])
-    config = replaced(config, "blade.elements", 1)
+    # one wing and one blade element (the benchmark's reduced size)
+    config = reduced_configuration(load_configuration(builtin_model_path("mtr_baseline")))
     config = replaced(config, "gimbal.locked", locked)
     config = replaced(config, "pylon.wing_pylon_angle_deg", wing_pylon_angle_deg)
     return replaced(config, "flight.airspeed_kt", 100.0)

@@ -15,6 +15,7 @@ import numpy as np
 import pytest
 
 from tiltti import periodic as pr
+from tiltti.bench_coupled import reduced_configuration
 from tiltti.config import builtin_model_path, load_configuration, replaced
 from tiltti.ensembles.spec import RunSettings
 
@@ -22,10 +23,8 @@ OPTIONS = (("record_revs", 30), ("steps_per_rev", 36))
 
 
 def _small(wing_pylon_angle_deg: float, airspeed_kt: float = 100.0):
-    config = load_configuration(builtin_model_path("mtr_baseline"))
-    config = replaced(config, "wing.elements", 1)
-    config = replaced(config, "blade.node_station_m", [])
-    config = replaced(config, "blade.elements", 1)
+    # one wing and one blade element (the benchmark's reduced size)
+    config = reduced_configuration(load_configuration(builtin_model_path("mtr_baseline")))
     config = replaced(config, "gimbal.locked", True)
     config = replaced(config, "pylon.wing_pylon_angle_deg", wing_pylon_angle_deg)
     return replaced(config, "flight.airspeed_kt", airspeed_kt)

@@ -33,7 +33,8 @@ import numpy as np
 
 from tiltti import __version__
 from tiltti.config import ConfigError, configuration_to_dict
-from tiltti.maps import FLUTTER, STABLE, UNSTABLE_AT_START, FlutterCrossing
+from tiltti.maps import FLUTTER, STABLE, UNSTABLE_AT_START, FlutterCrossing, flutter_speed
+from tiltti.mode_labels import NEUTRAL_RATE
 from tiltti.modes_command import apply_overrides, resolve_config
 from tiltti.trim import KNOT, parse_airspeed_range
 
@@ -208,9 +209,6 @@ def flutter_summary(results, tracks) -> list[FlutterRow]:
     A neutral mode (the freewheeling rotor's azimuth root, ``|lambda|`` below
     :data:`tiltti.mode_labels.NEUTRAL_RATE`) has no sign of damping and is left out.
     """
-    from tiltti.maps import flutter_speed
-    from tiltti.mode_labels import NEUTRAL_RATE
-
     speeds = np.array([r.airspeed_kt for r in results])
     rows = []
     for t, label in enumerate(tracks.label):

@@ -263,6 +263,14 @@ def rigid_trim(config: Configuration):
                           rotor_speed=config.rotor.rotor_speed_rpm * 2.0 * math.pi / 60.0)
 
 
+def held_collective_deg(collective: float | None, model: CoupledModel) -> float | None:
+    """deg: the collective a constant-speed case is held at, given in rad (``None`` or NaN: not
+    held); ``None`` for a freewheeling ``model``, which trims its own."""
+    if collective is None or not math.isfinite(collective) or model.structure.freewheeling:
+        return None
+    return math.degrees(collective)
+
+
 def collective_start(rigid, collective_deg: float | None, collective_guess_deg: float) -> float:
     """The collective (rad) an elastic trim starts from: ``collective_deg`` when given (held at
     constant speed), else the rigid-blade freewheeling trim's (:func:`rigid_trim`), else

@@ -373,25 +373,22 @@ def _seeded_trim(conditions: Sequence[Any], models: Sequence[CoupledModel], oper
     """:func:`trim_axial_batch` from zero deflection, each case seeded by its rigid-blade
     freewheeling trim (:func:`tiltti.tiltrotor.rigid_trim`; 30 deg where it has none); a
     constant-speed case with a finite ``collective[b]`` (rad) is held at it."""
-    from tiltti.tiltrotor import rigid_trim
+    from tiltti.tiltrotor import collective_start, held_collective_deg, rigid_trim
 
     rigid = [rigid_trim(c) for c in conditions]
-    seed = np.array([float(r.collective[0]) if bool(r.converged[0]) else math.radians(30.0) for r in rigid])
-    if collective is not None:  # constant speed at a given collective (the trim keeps it fixed)
-        given = np.broadcast_to(np.asarray(collective, dtype=float), seed.shape)
-        held = np.isfinite(given) & np.array([not m.structure.freewheeling for m in models])
-        seed = np.where(held, given, seed)
+    given = np.full(len(rigid), np.nan) if collective is None else np.broadcast_to(
+        np.asarray(collective, dtype=float), (len(rigid),))
+    # a held collective stays fixed in the trim (constant speed)
+    seed = [collective_start(r, held_collective_deg(float(c), m), 30.0) for r, c, m in zip(rigid, given, models)]
     return trim_axial_batch(list(models), seed, [op.rotor_speed for op in operations],
                             [op.radius for op in operations],
                             inflow_guess=[float(r.induced_velocity[0]) for r in rigid])
 
 
-def _put_rows(fields: dict[str, np.ndarray], rows: np.ndarray, trim: BatchTrim,
-              from_rows: np.ndarray | None = None) -> None:
-    """Copy rows ``from_rows`` (default: all) of ``trim`` into rows ``rows`` of ``fields``."""
-    pick = slice(None) if from_rows is None else from_rows
+def _put_rows(fields: dict[str, np.ndarray], rows: np.ndarray, trim: BatchTrim, from_rows: np.ndarray) -> None:
+    """Copy rows ``from_rows`` of ``trim`` into rows ``rows`` of ``fields``."""
     for name, values in fields.items():
-        source = np.asarray(getattr(trim, name))[pick]
+        source = np.asarray(getattr(trim, name))[from_rows]
         if values.ndim == 2:
             values[rows, : source.shape[1]] = source
             values[rows, source.shape[1]:] = 0.0
